@@ -1,0 +1,81 @@
+"""Applied magnetic fields B(x) [T] and their gradients ∇B(x) [T/m] as Warp functions.
+
+A field object holds per-rod parameters in ``params`` (a (rod_count, P) float64 array, so a
+batch can give every rod its own field) and exposes two ``@wp.func``s with one signature,
+``B(params, rod, x) -> vec3d`` and ``grad_B(params, rod, x) -> mat33d`` (G_ij = ∂B_i/∂x_j).
+``has_gradient`` tells the magnetic term whether the body force (∇B)ᵀm exists at all: a uniform
+field never evaluates it. Change a field between solves with ``set(...)`` (time variation lives
+in the Control, not the Model).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import warp as wp
+
+from ._types import f64, mat33, vec3
+from .validation import check_finite, check_positive
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.func
+def uniform_B(params: wp.array2d(dtype=f64), rod: int, x: vec3):
+    return vec3(params[rod, 0], params[rod, 1], params[rod, 2])
+
+
+@wp.func
+def uniform_grad_B(params: wp.array2d(dtype=f64), rod: int, x: vec3):
+    return mat33()
+
+
+class UniformField:
+    """Spatially uniform field, one vector per rod [T] (world frame)."""
+
+    B = uniform_B
+    grad_B = uniform_grad_B
+    has_gradient = False
+    param_count = 3
+
+    def __init__(self, b, rod_count: int = 1, device: str = "cpu"):
+        self.rod_count = int(rod_count)
+        self.device = device
+        self.params = wp.zeros((self.rod_count, 3), dtype=f64, device=device)
+        self.set(b)
+
+    def set(self, b) -> None:
+        """Set B [T]: a 3-vector for all rods or a (rod_count, 3) array."""
+        arr = np.asarray(b, dtype=float)
+        if arr.shape == (3,):
+            arr = np.tile(arr, (self.rod_count, 1))
+        if arr.shape != (self.rod_count, 3):
+            raise ValueError(f"field must be a 3-vector or a ({self.rod_count}, 3) array in T, got shape {arr.shape}")
+        check_finite("field", arr)
+        self.params.assign(arr)
+
+    @property
+    def values(self) -> np.ndarray:
+        return self.params.numpy().copy()
+
+    @staticmethod
+    def from_angle(magnitude: float, phi: float, rod_count: int = 1, device: str = "cpu") -> "UniformField":
+        """Field of ``magnitude`` [T] in the xy-plane at angle ``phi`` [rad] from +x."""
+        check_finite("phi", phi)
+        if magnitude < 0.0 or not math.isfinite(magnitude):
+            raise ValueError(f"magnitude must be finite and >= 0 T, got {magnitude!r}")
+        return UniformField([magnitude * math.cos(phi), magnitude * math.sin(phi), 0.0], rod_count, device)
+
+
+def direction(v, name: str = "field_dir") -> np.ndarray:
+    """Unit vector along ``v``, raising ``ValueError`` for a zero or non-finite vector."""
+    arr = np.asarray(v, dtype=float)
+    if arr.shape != (3,):
+        raise ValueError(f"{name} must have 3 components, got {v!r}")
+    check_finite(name, arr)
+    norm = float(np.linalg.norm(arr))
+    if norm == 0.0:
+        raise ValueError(f"{name} must have nonzero length, got {v!r}")
+    check_positive(name + " length", norm)
+    return arr / norm

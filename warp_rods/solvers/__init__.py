@@ -1,0 +1,6 @@
+"""Solvers: implicit damped dynamics (Newton near rest) and an explicit damped baseline."""
+
+from .implicit import SolverImplicit
+from .result import CONVERGED, DIVERGED, FAILED, NOT_CONVERGED, STATUS_NAMES, RelaxResult
+
+__all__ = ["SolverImplicit", "RelaxResult", "CONVERGED", "NOT_CONVERGED", "DIVERGED", "FAILED", "STATUS_NAMES"]

@@ -1,0 +1,528 @@
+"""Implicit damped dynamics relaxed to rest: backward-Euler pseudo-time stepping that becomes
+Newton's method near equilibrium.
+
+Each iteration takes one backward-Euler step of the overdamped flow D q̇ = −∇E(q), linearised
+about the current state (pseudo-transient continuation):
+
+    (H + μ D) δ = −g,      μ = 1/Δτ (inverse pseudo-time step, dimensionless: D carries E·I/h³
+                           for positions and G·J/h for twists, so nothing scales with E·A)
+
+and accepts it when the energy decreases as the quadratic model predicts (gain ratio ρ > 0,
+energy guard). The pseudo-time step grows (μ shrinks, Nielsen's rule) on success, so the method
+is Newton's near equilibrium (quadratic convergence), and shrinks on failure, so it never
+diverges. Stretching is exact and implicit: no step depends on the axial wave speed.
+
+The position update is a *retraction*: each edge gets the direction of e + δe and the length
+ℓ + t·δe (first-order identical to x + δ, but a finite rotation does not stretch stiff edges),
+with reference frames moved by parallel transport.
+
+At a stationary point the Hessian itself is factored: positive pivots only ⇒ converged (a stable
+equilibrium); a negative pivot ⇒ the state is a saddle (e.g. a straight rod in an antiparallel
+field above the buckling load) and the solver steps along the negative-curvature direction
+L⁻ᵀe_k, with the sign that lowers the energy. No imperfection needs to be seeded.
+
+Everything per rod runs in kernels (one thread per rod for the band solve), so a batch of rods
+relaxes with one launch per term and each rod keeps its own μ and status.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from .._types import BAND, f64, vec3
+from ..frames import orthonormalize, parallel_transport, reference_twist
+from ..linalg import MODE_IDLE, MODE_PROBE, MODE_STEP, ldlt_solve_kernel
+from ..model import NODE_CLAMP
+from ..terms import Assembly, default_terms
+from ..validation import check_int_at_least, check_positive
+from .result import CONVERGED, DIVERGED, FAILED, NOT_CONVERGED, RUNNING, RelaxResult, apply_base_kernel
+
+wp.set_module_options({"enable_backward": False})
+
+EPS = 2.220446049250313e-16
+
+
+@wp.kernel
+def residual_kernel(
+    grad: wp.array(dtype=f64),
+    fixed: wp.array(dtype=wp.int32),
+    dof_rod: wp.array(dtype=wp.int32),
+    rod_dof_start: wp.array(dtype=wp.int32),
+    force_scale: wp.array(dtype=f64),
+    moment_scale: wp.array(dtype=f64),
+    active: wp.array(dtype=wp.int32),
+    # outputs
+    residual: wp.array(dtype=f64),
+):
+    d = wp.tid()
+    rod = dof_rod[d]
+    if active[rod] == 0 or fixed[d] != 0:
+        return
+    scale = force_scale[rod]
+    if (d - rod_dof_start[rod]) % 4 == 3:
+        scale = moment_scale[rod]
+    r = wp.abs(grad[d]) / scale
+    if not wp.isfinite(r):
+        r = f64(1.0e300)
+    wp.atomic_max(residual, rod, r)
+
+
+@wp.kernel
+def choose_mode_kernel(
+    status: wp.array(dtype=wp.int32),
+    residual: wp.array(dtype=f64),
+    tolerance: wp.array(dtype=f64),
+    energy: wp.array(dtype=f64),
+    # outputs
+    mode: wp.array(dtype=wp.int32),
+):
+    rod = wp.tid()
+    if status[rod] != 0:
+        mode[rod] = MODE_IDLE
+        return
+    if residual[rod] <= tolerance[rod]:
+        mode[rod] = MODE_PROBE
+    else:
+        mode[rod] = MODE_STEP
+
+
+@wp.kernel
+def retract_kernel(
+    x: wp.array(dtype=vec3),
+    theta: wp.array(dtype=f64),
+    tangent: wp.array(dtype=vec3),
+    ref_d1: wp.array(dtype=vec3),
+    ref_twist: wp.array(dtype=f64),
+    delta: wp.array(dtype=f64),
+    scale: wp.array(dtype=f64),
+    mode: wp.array(dtype=wp.int32),
+    rod_node_start: wp.array(dtype=wp.int32),
+    rod_edge_start: wp.array(dtype=wp.int32),
+    rod_dof_start: wp.array(dtype=wp.int32),
+    rod_segments: wp.array(dtype=wp.int32),
+    node_kind: wp.array(dtype=wp.int32),
+    linear_update: wp.array(dtype=wp.int32),
+    base_d1: wp.array(dtype=vec3),
+    base_tangent: wp.array(dtype=vec3),
+    # outputs
+    x_out: wp.array(dtype=vec3),
+    theta_out: wp.array(dtype=f64),
+    tangent_out: wp.array(dtype=vec3),
+    ref_d1_out: wp.array(dtype=vec3),
+    ref_twist_out: wp.array(dtype=f64),
+):
+    rod = wp.tid()
+    if mode[rod] == MODE_IDLE:
+        return
+    ns = rod_node_start[rod]
+    es = rod_edge_start[rod]
+    ds = rod_dof_start[rod]
+    n = rod_segments[rod]
+    a = scale[rod]
+    d0 = vec3(delta[ds], delta[ds + 1], delta[ds + 2]) * a
+    xn = x[ns] + d0
+    x_out[ns] = xn
+    lin = linear_update[rod]
+    t_prev = base_tangent[rod]
+    a1_prev = base_d1[rod]
+    for j in range(n):
+        e = es + j
+        dj = ds + 4 * j
+        xa = x[ns + j]
+        xb = x[ns + j + 1]
+        db = vec3(delta[dj + 4], delta[dj + 5], delta[dj + 6]) * a
+        xb_lin = xb + db
+        xnew = xb_lin
+        ev = xb - xa
+        l = wp.length(ev)
+        t = tangent[e]
+        if lin == 0:
+            de = db - vec3(delta[dj], delta[dj + 1], delta[dj + 2]) * a
+            lnew = l + wp.dot(t, de)
+            if lnew < f64(0.5) * l:
+                lnew = wp.length(ev + de)  # far from the linear regime: plain update
+            xnew = xn + wp.normalize(ev + de) * lnew
+        x_out[ns + j + 1] = xnew
+        tn = wp.normalize(xnew - xn)
+        a1n = orthonormalize(parallel_transport(t, tn, ref_d1[e]), tn)
+        tangent_out[e] = tn
+        ref_d1_out[e] = a1n
+        theta_out[e] = theta[e] + a * delta[dj + 3]
+        node = ns + j
+        if j > 0 or node_kind[node] == NODE_CLAMP:
+            ref_twist_out[node] = reference_twist(t_prev, a1_prev, tn, a1n, ref_twist[node])
+        else:
+            ref_twist_out[node] = ref_twist[node]
+        t_prev = tn
+        a1_prev = a1n
+        xn = xnew
+    ref_twist_out[ns + n] = ref_twist[ns + n]
+
+
+@wp.kernel
+def accept_kernel(
+    mode: wp.array(dtype=wp.int32),
+    energy: wp.array(dtype=f64),
+    energy_abs: wp.array(dtype=f64),
+    energy_trial: wp.array(dtype=f64),
+    g_dot_delta: wp.array(dtype=f64),
+    delta_d_delta: wp.array(dtype=f64),
+    negative_pivots: wp.array(dtype=wp.int32),
+    mu_max: f64,
+    mu_min: f64,
+    iteration: int,
+    # outputs
+    mu: wp.array(dtype=f64),
+    nu: wp.array(dtype=f64),
+    step_scale: wp.array(dtype=f64),
+    accepted: wp.array(dtype=wp.int32),
+    status: wp.array(dtype=wp.int32),
+    rod_iterations: wp.array(dtype=wp.int32),
+    escapes: wp.array(dtype=wp.int32),
+):
+    rod = wp.tid()
+    m = mode[rod]
+    accepted[rod] = 0
+    if m == MODE_IDLE:
+        return
+    rod_iterations[rod] = iteration + 1
+    e0 = energy[rod]
+    e1 = energy_trial[rod]
+    tol_e = f64(64.0 * 2.220446049250313e-16) * energy_abs[rod]
+    if m == MODE_PROBE:
+        if negative_pivots[rod] == 0:
+            status[rod] = 1  # converged at a stable equilibrium
+            return
+        # escape along negative curvature: accept any energy decrease, else halve the step
+        if wp.isfinite(e1) and e1 < e0 - tol_e:
+            accepted[rod] = 1
+            escapes[rod] = escapes[rod] + 1
+            mu[rod] = wp.max(mu[rod], f64(1.0e-3))
+        else:
+            step_scale[rod] = step_scale[rod] * f64(0.5)
+            if step_scale[rod] < f64(1.0e-12):
+                status[rod] = 4  # cannot leave the saddle
+        return
+    ok = negative_pivots[rod] == 0 and wp.isfinite(e1)
+    rho = f64(-1.0)
+    if ok:
+        pred = f64(-0.5) * g_dot_delta[rod] + f64(0.5) * mu[rod] * delta_d_delta[rod]
+        actual = e0 - e1
+        if pred <= tol_e:
+            # the model predicts a change below the round-off of E: Newton regime, accept
+            # unless the energy rose measurably
+            if actual >= -tol_e:
+                rho = f64(1.0)
+        else:
+            rho = actual / pred
+    if ok and rho > f64(0.0):
+        accepted[rod] = 1
+        c = f64(2.0) * rho - f64(1.0)
+        mu[rod] = wp.max(mu[rod] * wp.max(f64(1.0) / f64(3.0), f64(1.0) - c * c * c), mu_min)
+        nu[rod] = f64(2.0)
+    else:
+        mu[rod] = mu[rod] * nu[rod]
+        nu[rod] = nu[rod] * f64(2.0)
+        if mu[rod] > mu_max:
+            status[rod] = 4  # the pseudo-time step collapsed: failed
+
+
+@wp.kernel
+def commit_kernel(
+    accepted: wp.array(dtype=wp.int32),
+    node_rod: wp.array(dtype=wp.int32),
+    node_local: wp.array(dtype=wp.int32),
+    rod_segments: wp.array(dtype=wp.int32),
+    x_in: wp.array(dtype=vec3),
+    theta_in: wp.array(dtype=f64),
+    tangent_in: wp.array(dtype=vec3),
+    ref_d1_in: wp.array(dtype=vec3),
+    ref_twist_in: wp.array(dtype=f64),
+    # outputs
+    x: wp.array(dtype=vec3),
+    theta: wp.array(dtype=f64),
+    tangent: wp.array(dtype=vec3),
+    ref_d1: wp.array(dtype=vec3),
+    ref_twist: wp.array(dtype=f64),
+):
+    n = wp.tid()
+    rod = node_rod[n]
+    if accepted[rod] == 0:
+        return
+    x[n] = x_in[n]
+    ref_twist[n] = ref_twist_in[n]
+    if node_local[n] < rod_segments[rod]:
+        e = n - rod
+        theta[e] = theta_in[e]
+        tangent[e] = tangent_in[e]
+        ref_d1[e] = ref_d1_in[e]
+
+
+@wp.kernel
+def status_active_kernel(status: wp.array(dtype=wp.int32), active: wp.array(dtype=wp.int32)):
+    rod = wp.tid()
+    if status[rod] == 0:
+        active[rod] = 1
+    else:
+        active[rod] = 0
+
+
+@wp.kernel
+def init_rods_kernel(
+    energy: wp.array(dtype=f64),
+    tolerance_in: wp.array(dtype=f64),
+    mu0: f64,
+    # outputs
+    status: wp.array(dtype=wp.int32),
+    mu: wp.array(dtype=f64),
+    nu: wp.array(dtype=f64),
+    step_scale: wp.array(dtype=f64),
+    rod_iterations: wp.array(dtype=wp.int32),
+    escapes: wp.array(dtype=wp.int32),
+    tolerance: wp.array(dtype=f64),
+):
+    rod = wp.tid()
+    status[rod] = 0
+    if not wp.isfinite(energy[rod]):
+        status[rod] = 3  # diverged: the initial state is not finite
+    mu[rod] = mu0
+    nu[rod] = f64(2.0)
+    step_scale[rod] = f64(1.0)
+    rod_iterations[rod] = 0
+    escapes[rod] = 0
+    tolerance[rod] = tolerance_in[rod]
+
+
+@wp.kernel
+def escape_scale_kernel(
+    mode: wp.array(dtype=wp.int32),
+    negative_pivots: wp.array(dtype=wp.int32),
+    delta: wp.array(dtype=f64),
+    grad: wp.array(dtype=f64),
+    rod_dof_start: wp.array(dtype=wp.int32),
+    rod_segments: wp.array(dtype=wp.int32),
+    rod_length: wp.array(dtype=f64),
+    step_scale: wp.array(dtype=f64),
+    # outputs
+    scale: wp.array(dtype=f64),
+):
+    """Scale for this iteration's δ: 1 for damped Newton steps; for an escape, a step whose
+    largest displacement is step_scale·0.05·L, signed to go downhill."""
+    rod = wp.tid()
+    scale[rod] = f64(1.0)
+    if mode[rod] != MODE_PROBE or negative_pivots[rod] == 0:
+        return
+    s = rod_dof_start[rod]
+    n = 4 * rod_segments[rod] + 3
+    vmax = f64(0.0)
+    gd = f64(0.0)
+    for j in range(n):
+        gd = gd + grad[s + j] * delta[s + j]
+        if j % 4 != 3:
+            vmax = wp.max(vmax, wp.abs(delta[s + j]))
+    a = step_scale[rod] * f64(0.05) * rod_length[rod] / wp.max(vmax, f64(1.0e-300))
+    if gd > f64(0.0):
+        a = -a
+    scale[rod] = a
+
+
+class SolverImplicit:
+    """Relaxes a :class:`~warp_rods.model.State` to equilibrium by implicit damped dynamics.
+
+    Args:
+        model: the model.
+        terms: energy terms (default: :func:`warp_rods.terms.default_terms` for the control given
+            to :meth:`relax`).
+        tolerance: residual tolerance on the largest generalised force, made dimensionless by
+            E·I/L² (forces) and E·I/L (moments). Raised per rod to the round-off floor
+            ``floor_factor·ε·max(N², E·A·L²/(E·I)·N^½)`` when that is larger (reported).
+        max_iterations: cap on pseudo-time steps; rods still running end NOT_CONVERGED.
+        mu0: initial inverse pseudo-time step (dimensionless).
+        retraction: use the length-preserving edge update (default True; rods with pinned
+            interior nodes use the plain update).
+
+    Order: the pseudo-time integration is backward Euler (first order in pseudo time, which does
+    not matter at rest); the converged state is the exact discrete equilibrium.
+    """
+
+    def __init__(
+        self,
+        model,
+        terms=None,
+        *,
+        tolerance: float = 1e-8,
+        max_iterations: int = 500,
+        mu0: float = 1.0,
+        retraction: bool = True,
+        floor_factor: float = 100.0,
+    ):
+        self.model = model
+        self.terms = terms
+        self.tolerance = check_positive("tolerance", tolerance)
+        self.max_iterations = check_int_at_least("max_iterations", max_iterations, 1)
+        self.mu0 = check_positive("mu0", mu0)
+        self.mu_min = 1e-12
+        self.mu_max = 1e16
+        dev = model.device
+        rc = model.rod_count
+        self.assembly = Assembly(model)
+        self.trial = model.state()
+        self.factor = wp.zeros((model.dof_count, BAND + 1), dtype=f64, device=dev)
+        self.delta = wp.zeros(model.dof_count, dtype=f64, device=dev)
+        z = lambda dtype=f64: wp.zeros(rc, dtype=dtype, device=dev)  # noqa: E731
+        self.energy_trial, self.energy_trial_abs = z(), z()
+        self.residual, self.mu, self.nu, self.step_scale, self.scale = z(), z(), z(), z(), z()
+        self.g_dot_delta, self.delta_d_delta = z(), z()
+        self.tolerance_rod = z()
+        self.mode, self.status, self.active, self.accepted = (z(wp.int32) for _ in range(4))
+        self.negative_pivots, self.most_negative = z(wp.int32), z(wp.int32)
+        self.rod_iterations, self.escapes = z(wp.int32), z(wp.int32)
+        seg = model.rod_segments_np.astype(float)
+        floor = floor_factor * EPS * np.maximum(seg**2, model.rod_stiffness_ratio_np * np.sqrt(seg))
+        self.tolerance_floor = floor
+        self.tolerance_effective = np.maximum(self.tolerance, floor)
+        self._tolerance_in = wp.array(self.tolerance_effective, dtype=f64, device=dev)
+        dof_rod = np.repeat(np.arange(rc, dtype=np.int32), 4 * model.rod_segments_np + 3)
+        self.dof_rod = wp.array(dof_rod, dtype=wp.int32, device=dev)
+        pins_interior = np.array(
+            [any(k > 0 for k in spec.pinned) for spec in model._specs], dtype=np.int32
+        )
+        lin = np.ones(rc, dtype=np.int32) if not retraction else pins_interior
+        self.linear_update = wp.array(lin, dtype=wp.int32, device=dev)
+        self._terms_for = None
+
+    # -- pieces of one iteration ------------------------------------------------------------
+    def _terms(self, control):
+        if self.terms is not None:
+            return self.terms
+        if self._terms_for is None or self._terms_for[0] is not control.field:
+            self._terms_for = (control.field, default_terms(self.model, control))
+        return self._terms_for[1]
+
+    def prepare(self, state, control) -> None:
+        """Apply the base pose (prescribed motion) and reset per-rod solver state."""
+        m = self.model
+        wp.launch(apply_base_kernel, dim=m.rod_count,
+                  inputs=[control.base_position, control.base_d1, control.base_tangent, m.rod_node_start,
+                          m.rod_edge_start, m.rod_clamped, m.rod_segments, state.tangent, state.ref_d1],
+                  outputs=[state.x, state.ref_twist], device=m.device)
+        self.active.fill_(1)
+        a = self.assembly
+        a.zero(hessian=False)
+        for term in self._terms(control):
+            term.energy(m, state, control, a.energy, a.energy_abs, self.active)
+        wp.launch(init_rods_kernel, dim=m.rod_count, inputs=[a.energy, self._tolerance_in, f64(self.mu0)],
+                  outputs=[self.status, self.mu, self.nu, self.step_scale, self.rod_iterations, self.escapes,
+                           self.tolerance_rod], device=m.device)
+        wp.launch(status_active_kernel, dim=m.rod_count, inputs=[self.status], outputs=[self.active],
+                  device=m.device)
+
+    def step(self, state, control, iteration: int = 0) -> None:
+        """One pseudo-time step for every running rod (no allocation: capturable)."""
+        m = self.model
+        a = self.assembly
+        dev = m.device
+        terms = self._terms(control)
+        a.zero()
+        for term in terms:
+            term.evaluate(m, state, control, a, self.active, True)
+        self.residual.zero_()
+        wp.launch(residual_kernel, dim=m.dof_count,
+                  inputs=[a.grad, m.dof_fixed, self.dof_rod, m.rod_dof_start, m.rod_force_scale,
+                          m.rod_moment_scale, self.active], outputs=[self.residual], device=dev)
+        wp.launch(choose_mode_kernel, dim=m.rod_count,
+                  inputs=[self.status, self.residual, self.tolerance_rod, a.energy], outputs=[self.mode], device=dev)
+        wp.launch(ldlt_solve_kernel, dim=m.rod_count,
+                  inputs=[a.band, a.grad, m.dof_fixed, m.rod_dof_start, m.rod_segments, m.rod_damping_position,
+                          m.rod_damping_twist, self.mode, self.mu],
+                  outputs=[self.factor, self.delta, self.negative_pivots, self.most_negative, self.g_dot_delta,
+                           self.delta_d_delta], device=dev)
+        wp.launch(escape_scale_kernel, dim=m.rod_count,
+                  inputs=[self.mode, self.negative_pivots, self.delta, a.grad, m.rod_dof_start, m.rod_segments,
+                          m.rod_length, self.step_scale], outputs=[self.scale], device=dev)
+        tr = self.trial
+        wp.launch(retract_kernel, dim=m.rod_count,
+                  inputs=[state.x, state.theta, state.tangent, state.ref_d1, state.ref_twist, self.delta, self.scale,
+                          self.mode, m.rod_node_start, m.rod_edge_start, m.rod_dof_start, m.rod_segments,
+                          m.node_kind, self.linear_update, control.base_d1, control.base_tangent],
+                  outputs=[tr.x, tr.theta, tr.tangent, tr.ref_d1, tr.ref_twist], device=dev)
+        self.energy_trial.zero_()
+        self.energy_trial_abs.zero_()
+        for term in terms:
+            term.energy(m, tr, control, self.energy_trial, self.energy_trial_abs, self.active)
+        wp.launch(accept_kernel, dim=m.rod_count,
+                  inputs=[self.mode, a.energy, a.energy_abs, self.energy_trial, self.g_dot_delta, self.delta_d_delta,
+                          self.negative_pivots, f64(self.mu_max), f64(self.mu_min), iteration],
+                  outputs=[self.mu, self.nu, self.step_scale, self.accepted, self.status, self.rod_iterations,
+                           self.escapes], device=dev)
+        wp.launch(commit_kernel, dim=m.node_count,
+                  inputs=[self.accepted, m.node_rod, m.node_local, m.rod_segments, tr.x, tr.theta, tr.tangent,
+                          tr.ref_d1, tr.ref_twist],
+                  outputs=[state.x, state.theta, state.tangent, state.ref_d1, state.ref_twist], device=dev)
+        wp.launch(status_active_kernel, dim=m.rod_count, inputs=[self.status], outputs=[self.active], device=dev)
+
+    # -- driver -------------------------------------------------------------------------------
+    def relax(self, state, control, *, max_iterations: int | None = None, check_every: int = 1,
+              progress: bool = False) -> RelaxResult:
+        """Relax ``state`` in place to equilibrium under ``control``; returns a :class:`RelaxResult`."""
+        m = self.model
+        max_it = self.max_iterations if max_iterations is None else check_int_at_least("max_iterations",
+                                                                                         max_iterations, 1)
+        t0 = time.perf_counter()
+        self.prepare(state, control)
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=m.rod_count, desc="relaxing", unit="rod", leave=False)
+        it = 0
+        status_np = self.status.numpy()
+        while it < max_it:
+            self.step(state, control, it)
+            it += 1
+            if it % check_every == 0 or it == max_it:
+                wp.synchronize_device(m.device)
+                status_np = self.status.numpy()
+                running = int(np.count_nonzero(status_np == RUNNING))
+                if bar is not None:
+                    bar.n = m.rod_count - running
+                    bar.refresh()
+                if running == 0:
+                    break
+        wp.synchronize_device(m.device)
+        if bar is not None:
+            bar.close()
+        elapsed = time.perf_counter() - t0
+        return self._result(state, control, elapsed)
+
+    def _result(self, state, control, elapsed: float) -> RelaxResult:
+        # Final residual at the returned state (one more gradient evaluation, no Hessian).
+        m = self.model
+        a = self.assembly
+        self.active.fill_(1)
+        a.zero(hessian=False)
+        for term in self._terms(control):
+            term.evaluate(m, state, control, a, self.active, False)
+        self.residual.zero_()
+        wp.launch(residual_kernel, dim=m.dof_count,
+                  inputs=[a.grad, m.dof_fixed, self.dof_rod, m.rod_dof_start, m.rod_force_scale,
+                          m.rod_moment_scale, self.active], outputs=[self.residual], device=m.device)
+        status = self.status.numpy().copy()
+        codes = np.where(status == RUNNING, NOT_CONVERGED, status)
+        codes = np.where(status == 4, FAILED, codes)
+        return RelaxResult(
+            status_codes=codes,
+            iterations=self.rod_iterations.numpy().copy(),
+            residual=self.residual.numpy().copy(),
+            energy=a.energy.numpy().copy(),
+            tolerance=self.tolerance_effective.copy(),
+            escapes=self.escapes.numpy().copy(),
+            solve_time_s=elapsed,
+        )
+
+
+__all__ = ["SolverImplicit", "CONVERGED", "NOT_CONVERGED", "DIVERGED", "FAILED"]

@@ -1,0 +1,110 @@
+"""Result of a relaxation and the kernel that applies the prescribed base pose."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from .._types import f64, vec3
+from ..frames import orthonormalize, parallel_transport, reference_twist
+
+wp.set_module_options({"enable_backward": False})
+
+RUNNING = 0
+CONVERGED = 1
+NOT_CONVERGED = 2
+DIVERGED = 3
+FAILED = 4
+
+STATUS_NAMES = {
+    RUNNING: "running",
+    CONVERGED: "converged",
+    NOT_CONVERGED: "not converged",
+    DIVERGED: "diverged",
+    FAILED: "failed",
+}
+
+
+@dataclass
+class RelaxResult:
+    """Per-rod outcome of a relaxation (arrays of length rod_count).
+
+    Attributes:
+        status_codes: CONVERGED (1), NOT_CONVERGED (2: iteration cap), DIVERGED (3: non-finite
+            state), FAILED (4: the step could not be made to decrease the energy).
+        iterations: pseudo-time steps taken per rod.
+        residual: largest generalised force at the returned state, dimensionless (E·I/L², E·I/L).
+        energy: total energy per rod [J].
+        tolerance: the residual tolerance used per rod (the requested one, or the round-off floor).
+        escapes: steps taken along negative curvature (leaving unstable equilibria).
+        solve_time_s: wall time of the relaxation [s].
+    """
+
+    status_codes: np.ndarray
+    iterations: np.ndarray
+    residual: np.ndarray
+    energy: np.ndarray
+    tolerance: np.ndarray
+    escapes: np.ndarray
+    solve_time_s: float
+
+    @property
+    def converged(self) -> bool:
+        """True when every rod converged."""
+        return bool(np.all(self.status_codes == CONVERGED))
+
+    @property
+    def status(self) -> list[str]:
+        return [STATUS_NAMES[int(c)] for c in self.status_codes]
+
+    def summary(self) -> str:
+        n = len(self.status_codes)
+        ok = int(np.count_nonzero(self.status_codes == CONVERGED))
+        return (
+            f"{ok}/{n} converged, iterations max {int(self.iterations.max())}, "
+            f"residual max {float(np.max(self.residual)):.3e}, time {self.solve_time_s * 1e3:.2f} ms"
+        )
+
+    def raise_if_failed(self) -> None:
+        if not self.converged:
+            bad = np.flatnonzero(self.status_codes != CONVERGED)
+            k = int(bad[0])
+            raise RuntimeError(
+                f"relaxation did not converge for {len(bad)} rod(s); rod {k}: {self.status[k]}, "
+                f"residual {self.residual[k]:.3e} > tolerance {self.tolerance[k]:.1e} after {self.iterations[k]} iterations"
+            )
+
+
+@wp.kernel
+def apply_base_kernel(
+    base_position: wp.array(dtype=vec3),
+    base_d1: wp.array(dtype=vec3),
+    base_tangent: wp.array(dtype=vec3),
+    rod_node_start: wp.array(dtype=wp.int32),
+    rod_edge_start: wp.array(dtype=wp.int32),
+    rod_clamped: wp.array(dtype=wp.int32),
+    rod_segments: wp.array(dtype=wp.int32),
+    tangent: wp.array(dtype=vec3),
+    ref_d1: wp.array(dtype=vec3),
+    # outputs
+    x: wp.array(dtype=vec3),
+    ref_twist: wp.array(dtype=f64),
+):
+    """Move node 0 of clamped rods to the base position and update the first edge's frame and the
+    reference twists that depend on it (prescribed base motion)."""
+    rod = wp.tid()
+    if rod_clamped[rod] == 0:
+        return
+    ns = rod_node_start[rod]
+    es = rod_edge_start[rod]
+    x[ns] = base_position[rod]
+    t_old = tangent[es]
+    t_new = wp.normalize(x[ns + 1] - x[ns])
+    a1 = orthonormalize(parallel_transport(t_old, t_new, ref_d1[es]), t_new)
+    tangent[es] = t_new
+    ref_d1[es] = a1
+    ref_twist[ns] = reference_twist(base_tangent[rod], base_d1[rod], t_new, a1, ref_twist[ns])
+    if rod_segments[rod] > 1:  # the next node's reference twist depends on edge 0's frame too
+        ref_twist[ns + 1] = reference_twist(t_new, a1, tangent[es + 1], ref_d1[es + 1], ref_twist[ns + 1])

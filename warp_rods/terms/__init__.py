@@ -1,0 +1,51 @@
+"""Energy terms. Each module holds one physical term: its strain as ``@wp.func``s, one kernel that
+adds energy, gradient and (optionally) Hessian blocks into an :class:`Assembly`, one energy-only
+kernel for line searches, and a thin launcher class. A scene composes only the terms it needs
+(:func:`default_terms`).
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+from .._types import BAND, f64
+from .assembly import Assembly, add_band
+
+
+class Term:
+    """Base class of an energy term.
+
+    ``evaluate`` adds E, ∂E/∂q and (if ``hessian``) the lower band of ∂²E/∂q² for rods whose
+    ``active`` flag is set; ``energy`` adds E only. Both accumulate per rod.
+    """
+
+    name = "term"
+
+    def evaluate(self, model, state, control, out: Assembly, active: wp.array, hessian: bool = True) -> None:
+        raise NotImplementedError
+
+    def energy(self, model, state, control, energy: wp.array, energy_abs: wp.array, active: wp.array) -> None:
+        raise NotImplementedError
+
+
+def default_terms(model, control=None, *, gradient_force: bool | None = None) -> list[Term]:
+    """The terms a model needs: stretch and bend–twist always; magnetic only for a magnetised
+    model with an applied field; gravity only when the model has it.
+
+    ``gradient_force`` overrides whether the magnetic body force (∇B)ᵀm is evaluated (default:
+    exactly when the field has a spatial gradient).
+    """
+    from .bend_twist import BendTwistTerm
+    from .gravity import GravityTerm
+    from .magnetic import MagneticTerm
+    from .stretch import StretchTerm
+
+    terms: list[Term] = [StretchTerm(), BendTwistTerm()]
+    if model.has_magnetization and control is not None and control.field is not None:
+        terms.append(MagneticTerm(gradient_force=gradient_force))
+    if model.gravity is not None:
+        terms.append(GravityTerm())
+    return terms
+
+
+__all__ = ["Assembly", "BAND", "Term", "add_band", "default_terms", "f64"]

@@ -1,0 +1,39 @@
+"""Per-rod accumulation buffers: energy, gradient and the lower band of the Hessian."""
+
+from __future__ import annotations
+
+import warp as wp
+
+from .._types import BAND, f64
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.func
+def add_band(band: wp.array2d(dtype=f64), row: int, col: int, value: f64):
+    """Add ``value`` to A[row, col] (row ≥ col) of a symmetric matrix stored as its lower band."""
+    wp.atomic_add(band, row, row - col, value)
+
+
+class Assembly:
+    """Buffers the energy terms write into.
+
+    Attributes:
+        grad: ∂E/∂q, shape (dof_count,) [N for positions, N·m for twists].
+        band: lower band of ∂²E/∂q², shape (dof_count, BAND+1): band[r, k] = H[r, r−k].
+        energy: E per rod [J]; energy_abs: Σ|E_term| per rod (round-off scale of E) [J].
+    """
+
+    def __init__(self, model):
+        dev = model.device
+        self.grad = wp.zeros(model.dof_count, dtype=f64, device=dev)
+        self.band = wp.zeros((model.dof_count, BAND + 1), dtype=f64, device=dev)
+        self.energy = wp.zeros(model.rod_count, dtype=f64, device=dev)
+        self.energy_abs = wp.zeros(model.rod_count, dtype=f64, device=dev)
+
+    def zero(self, hessian: bool = True) -> None:
+        self.grad.zero_()
+        if hessian:
+            self.band.zero_()
+        self.energy.zero_()
+        self.energy_abs.zero_()

@@ -1,0 +1,217 @@
+"""Magnetic energy of a hard-magnetic rod: U = −Σ_j V_j (R_j M_j)·B(x̄_j).
+
+M_j [A/m] is the remanent magnetisation density of edge j in its material frame (d1, d2, t), V_j
+the rest volume, x̄_j the edge midpoint. The exact gradient gives the body torque m×B (eq. 13)
+as a couple on the edge's two nodes and on its twist, and, where ∇B ≠ 0, the body force
+(∇B)ᵀm (eq. 15) split equally between the nodes. With m = V (M1 m1 + M2 m2 + M3 t):
+
+* ∂U/∂e = −V [M3 (B − (t·B) t) − (t·B)(M1 m1 + M2 m2)]/ℓ      (torque part)
+* ∂U/∂θ = −V (M1 m2·B − M2 m1·B)
+* ∂U/∂x̄ = −(∇B)ᵀ m                                            (force part, only if the field has a gradient)
+
+Kernels are generated per field type: a uniform field never evaluates ∇B. The Hessian is the
+symmetrised central difference of this gradient over the 7 DOFs [x_a, θ, x_b].
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+from .._types import f64, mat77, vec3, vec7
+from ..frames import material_d1, material_d2, orthonormalize, parallel_transport
+from .assembly import add_band
+
+wp.set_module_options({"enable_backward": False})
+
+FD_STEP = wp.constant(wp.float64(1.0e-5))
+
+_KERNELS: dict = {}
+
+
+def _kernels(field_type, with_gradient: bool):
+    key = (field_type, with_gradient)
+    if key in _KERNELS:
+        return _KERNELS[key]
+    b_func = field_type.B
+    grad_func = field_type.grad_B
+
+    @wp.func(module="unique")
+    def magnetic_gradient(q: vec7, t_old: vec3, a1_old: vec3, mag: vec3, vol: f64,
+                          params: wp.array2d(dtype=f64), rod: int):
+        xa = vec3(q[0], q[1], q[2])
+        xb = vec3(q[4], q[5], q[6])
+        e = xb - xa
+        l = wp.length(e)
+        t = e / l
+        r1 = orthonormalize(parallel_transport(t_old, t, a1_old), t)
+        r2 = wp.cross(t, r1)
+        m1 = material_d1(r1, r2, q[3])
+        m2 = material_d2(r1, r2, q[3])
+        perp = m1 * mag[0] + m2 * mag[1]
+        mvec = perp + t * mag[2]
+        xm = (xa + xb) * f64(0.5)
+        b = b_func(params, rod, xm)
+        en = -vol * wp.dot(mvec, b)
+        tb = wp.dot(t, b)
+        g_e = (mag[2] * (b - t * tb) - perp * tb) * (-vol / l)
+        g_th = -vol * (mag[0] * wp.dot(m2, b) - mag[1] * wp.dot(m1, b))
+        f_half = vec3()
+        if wp.static(with_gradient):
+            gb = grad_func(params, rod, xm)
+            f_half = wp.transpose(gb) * mvec * (f64(-0.5) * vol)
+        g = vec7()
+        for k in range(3):
+            g[k] = -g_e[k] + f_half[k]
+            g[4 + k] = g_e[k] + f_half[k]
+        g[3] = g_th
+        return en, g
+
+    @wp.func(module="unique")
+    def magnetic_energy(q: vec7, t_old: vec3, a1_old: vec3, mag: vec3, vol: f64,
+                        params: wp.array2d(dtype=f64), rod: int):
+        xa = vec3(q[0], q[1], q[2])
+        xb = vec3(q[4], q[5], q[6])
+        t = wp.normalize(xb - xa)
+        r1 = orthonormalize(parallel_transport(t_old, t, a1_old), t)
+        r2 = wp.cross(t, r1)
+        mvec = material_d1(r1, r2, q[3]) * mag[0] + material_d2(r1, r2, q[3]) * mag[1] + t * mag[2]
+        return -vol * wp.dot(mvec, b_func(params, rod, (xa + xb) * f64(0.5)))
+
+    @wp.func(module="unique")
+    def gather(e: int, rod: int, x: wp.array(dtype=vec3), theta: wp.array(dtype=f64)):
+        a = e + rod
+        xa = x[a]
+        xb = x[a + 1]
+        return vec7(xa[0], xa[1], xa[2], theta[e], xb[0], xb[1], xb[2])
+
+    @wp.kernel(module="unique")
+    def eval_kernel(
+        x: wp.array(dtype=vec3),
+        theta: wp.array(dtype=f64),
+        tangent: wp.array(dtype=vec3),
+        ref_d1: wp.array(dtype=vec3),
+        edge_rod: wp.array(dtype=wp.int32),
+        node_dof: wp.array(dtype=wp.int32),
+        magnetization: wp.array(dtype=vec3),
+        volume: wp.array(dtype=f64),
+        rest_length: wp.array(dtype=f64),
+        params: wp.array2d(dtype=f64),
+        active: wp.array(dtype=wp.int32),
+        hessian: int,
+        # outputs
+        grad: wp.array(dtype=f64),
+        band: wp.array2d(dtype=f64),
+        energy: wp.array(dtype=f64),
+        energy_abs: wp.array(dtype=f64),
+    ):
+        e = wp.tid()
+        rod = edge_rod[e]
+        if active[rod] == 0:
+            return
+        mag = magnetization[e]
+        if wp.length_sq(mag) == f64(0.0):
+            return  # passive edge
+        q = gather(e, rod, x, theta)
+        t_old = tangent[e]
+        a1_old = ref_d1[e]
+        vol = volume[e]
+        en, g = magnetic_gradient(q, t_old, a1_old, mag, vol, params, rod)
+        wp.atomic_add(energy, rod, en)
+        wp.atomic_add(energy_abs, rod, wp.abs(en))
+        base = node_dof[e + rod]
+        for k in range(7):
+            wp.atomic_add(grad, base + k, g[k])
+        if hessian != 0:
+            h = mat77()
+            lx = rest_length[e]
+            for k in range(7):
+                step = FD_STEP
+                if k != 3:
+                    step = FD_STEP * lx
+                qp = q
+                qp[k] = q[k] + step
+                ep, gp = magnetic_gradient(qp, t_old, a1_old, mag, vol, params, rod)
+                qm = q
+                qm[k] = q[k] - step
+                em, gm = magnetic_gradient(qm, t_old, a1_old, mag, vol, params, rod)
+                for i in range(7):
+                    h[i, k] = (gp[i] - gm[i]) / (f64(2.0) * step)
+            for i in range(7):
+                for j in range(i + 1):
+                    add_band(band, base + i, base + j, f64(0.5) * (h[i, j] + h[j, i]))
+
+    @wp.kernel(module="unique")
+    def energy_kernel(
+        x: wp.array(dtype=vec3),
+        theta: wp.array(dtype=f64),
+        tangent: wp.array(dtype=vec3),
+        ref_d1: wp.array(dtype=vec3),
+        edge_rod: wp.array(dtype=wp.int32),
+        magnetization: wp.array(dtype=vec3),
+        volume: wp.array(dtype=f64),
+        params: wp.array2d(dtype=f64),
+        active: wp.array(dtype=wp.int32),
+        # outputs
+        energy: wp.array(dtype=f64),
+        energy_abs: wp.array(dtype=f64),
+    ):
+        e = wp.tid()
+        rod = edge_rod[e]
+        if active[rod] == 0:
+            return
+        mag = magnetization[e]
+        if wp.length_sq(mag) == f64(0.0):
+            return
+        q = gather(e, rod, x, theta)
+        en = magnetic_energy(q, tangent[e], ref_d1[e], mag, volume[e], params, rod)
+        wp.atomic_add(energy, rod, en)
+        wp.atomic_add(energy_abs, rod, wp.abs(en))
+
+    _KERNELS[key] = (eval_kernel, energy_kernel)
+    return _KERNELS[key]
+
+
+class MagneticTerm:
+    """Magnetic torque (and, for non-uniform fields, body force) from ``control.field``.
+
+    Args:
+        gradient_force: evaluate the body force (∇B)ᵀm. Default None: exactly when the field has a
+            gradient. ``False`` on a non-uniform field gives the torque-only model.
+    """
+
+    name = "magnetic"
+
+    def __init__(self, gradient_force: bool | None = None):
+        self.gradient_force = gradient_force
+
+    def _select(self, field):
+        with_grad = field.has_gradient if self.gradient_force is None else (self.gradient_force and field.has_gradient)
+        return _kernels(type(field), bool(with_grad))
+
+    def evaluate(self, model, state, control, out, active, hessian=True):
+        field = control.field
+        if field is None:
+            return
+        eval_kernel, _ = self._select(field)
+        wp.launch(
+            eval_kernel,
+            dim=model.edge_count,
+            inputs=[state.x, state.theta, state.tangent, state.ref_d1, model.edge_rod, model.node_dof,
+                    model.magnetization, model.volume, model.rest_length, field.params, active, int(hessian)],
+            outputs=[out.grad, out.band, out.energy, out.energy_abs],
+            device=model.device,
+        )
+
+    def energy(self, model, state, control, energy, energy_abs, active):
+        field = control.field
+        if field is None:
+            return
+        _, energy_kernel = self._select(field)
+        wp.launch(
+            energy_kernel,
+            dim=model.edge_count,
+            inputs=[state.x, state.theta, state.tangent, state.ref_d1, model.edge_rod, model.magnetization,
+                    model.volume, field.params, active],
+            outputs=[energy, energy_abs],
+            device=model.device,
+        )

@@ -1,0 +1,109 @@
+"""Stretching: E = ½ E·A (ℓ/ℓ̄ − 1)² ℓ̄ per edge (ℓ current, ℓ̄ rest length).
+
+Gradient with respect to the edge vector e: E·A (ℓ/ℓ̄ − 1) t. Hessian:
+E·A/ℓ̄ t tᵀ + E·A (ℓ/ℓ̄ − 1)/ℓ (I − t tᵀ). Exact, so E·A can keep its physical value
+(E·A·L²/(E·I) up to 1e8) in the implicit solver.
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+from .._types import f64, mat33, vec3
+from .assembly import add_band
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.kernel
+def stretch_eval_kernel(
+    x: wp.array(dtype=vec3),
+    edge_rod: wp.array(dtype=wp.int32),
+    node_dof: wp.array(dtype=wp.int32),
+    rest_length: wp.array(dtype=f64),
+    stiffness: wp.array(dtype=f64),
+    active: wp.array(dtype=wp.int32),
+    hessian: int,
+    # outputs
+    grad: wp.array(dtype=f64),
+    band: wp.array2d(dtype=f64),
+    energy: wp.array(dtype=f64),
+    energy_abs: wp.array(dtype=f64),
+):
+    e = wp.tid()
+    rod = edge_rod[e]
+    if active[rod] == 0:
+        return
+    a = e + rod  # first node of edge e
+    ev = x[a + 1] - x[a]
+    l = wp.length(ev)
+    t = ev / l
+    l0 = rest_length[e]
+    k = stiffness[e]
+    strain = l / l0 - f64(1.0)
+    en = f64(0.5) * k * strain * strain * l0
+    wp.atomic_add(energy, rod, en)
+    wp.atomic_add(energy_abs, rod, en)
+    g = t * (k * strain)
+    da = node_dof[a]
+    db = da + 4
+    for i in range(3):
+        wp.atomic_add(grad, da + i, -g[i])
+        wp.atomic_add(grad, db + i, g[i])
+    if hessian != 0:
+        tt = wp.outer(t, t)
+        K = tt * (k / l0) + (wp.identity(3, dtype=f64) - tt) * (k * strain / l)
+        for i in range(3):
+            for j in range(3):
+                if j <= i:
+                    add_band(band, da + i, da + j, K[i, j])
+                    add_band(band, db + i, db + j, K[i, j])
+                add_band(band, db + i, da + j, -K[i, j])
+
+
+@wp.kernel
+def stretch_energy_kernel(
+    x: wp.array(dtype=vec3),
+    edge_rod: wp.array(dtype=wp.int32),
+    rest_length: wp.array(dtype=f64),
+    stiffness: wp.array(dtype=f64),
+    active: wp.array(dtype=wp.int32),
+    # outputs
+    energy: wp.array(dtype=f64),
+    energy_abs: wp.array(dtype=f64),
+):
+    e = wp.tid()
+    rod = edge_rod[e]
+    if active[rod] == 0:
+        return
+    a = e + rod
+    l0 = rest_length[e]
+    strain = wp.length(x[a + 1] - x[a]) / l0 - f64(1.0)
+    en = f64(0.5) * stiffness[e] * strain * strain * l0
+    wp.atomic_add(energy, rod, en)
+    wp.atomic_add(energy_abs, rod, en)
+
+
+class StretchTerm:
+    """Axial stretching of every edge (always present)."""
+
+    name = "stretch"
+
+    def evaluate(self, model, state, control, out, active, hessian=True):
+        wp.launch(
+            stretch_eval_kernel,
+            dim=model.edge_count,
+            inputs=[state.x, model.edge_rod, model.node_dof, model.rest_length, model.stretch_stiffness, active,
+                    int(hessian)],
+            outputs=[out.grad, out.band, out.energy, out.energy_abs],
+            device=model.device,
+        )
+
+    def energy(self, model, state, control, energy, energy_abs, active):
+        wp.launch(
+            stretch_energy_kernel,
+            dim=model.edge_count,
+            inputs=[state.x, model.edge_rod, model.rest_length, model.stretch_stiffness, active],
+            outputs=[energy, energy_abs],
+            device=model.device,
+        )
