@@ -102,3 +102,56 @@ def run_scene(main: Callable[[list[str] | None], int | None], argv: list[str] | 
         print(f"error: {exc}", file=sys.stderr)
         raise SystemExit(2) from None
     raise SystemExit(code or 0)
+
+
+def add_rod_arguments(parser: argparse.ArgumentParser, *, segments: int = 100) -> None:
+    """Geometry, material and solver flags of the reference cantilever (SI units)."""
+    from warp_rods.presets import (
+        DEFAULT_LENGTH,
+        DEFAULT_MAGNETIZATION,
+        DEFAULT_RADIUS,
+        DEFAULT_YOUNGS_MODULUS,
+    )
+    from warp_rods.model import DEFAULT_DENSITY
+
+    g = parser.add_argument_group("rod (SI units)")
+    g.add_argument("--segments", type=int, default=segments, help="number of edges N")
+    g.add_argument("--length", type=float, default=DEFAULT_LENGTH, help="rod length L [m]")
+    g.add_argument("--radius", type=float, default=DEFAULT_RADIUS, help="circular section radius [m]")
+    g.add_argument("--width", type=float, default=None, help="rectangular section width along d2 [m]")
+    g.add_argument("--thickness", type=float, default=None, help="rectangular section thickness along d1 [m]")
+    g.add_argument("--youngs-modulus", type=float, default=DEFAULT_YOUNGS_MODULUS, help="E [Pa]")
+    g.add_argument("--poisson-ratio", type=float, default=0.5, help="nu in (-1, 0.5]")
+    g.add_argument("--density", type=float, default=DEFAULT_DENSITY, help="rho [kg/m^3]")
+    g.add_argument("--magnetization", type=float, default=DEFAULT_MAGNETIZATION,
+                   help="remanent magnetisation magnitude |M| [A/m]")
+    g.add_argument("--magnetization-dir", type=float, nargs=3, default=(0.0, 0.0, 1.0), metavar=("A", "B", "C"),
+                   help="magnetisation direction in the material frame (d1, d2, t)")
+    s = parser.add_argument_group("solver")
+    s.add_argument("--tolerance", type=float, default=1e-8,
+                   help="residual tolerance (largest force / (EI/L^2), moment / (EI/L))")
+    s.add_argument("--max-iterations", type=int, default=500, help="cap on implicit pseudo-time steps")
+
+
+def spec_from_args(args: argparse.Namespace):
+    """A :class:`warp_rods.presets.CantileverSpec` from the parsed rod flags."""
+    from warp_rods.presets import CantileverSpec
+    from warp_rods.validation import check_int_at_least, check_positive
+
+    check_int_at_least("segments", args.segments, 1)
+    check_positive("length", args.length, "m")
+    rect = args.width is not None or args.thickness is not None
+    if not rect:
+        check_positive("radius", args.radius, "m")
+    return CantileverSpec(
+        length=args.length,
+        segments=args.segments,
+        radius=None if rect else args.radius,
+        width=args.width,
+        thickness=args.thickness,
+        youngs_modulus=check_positive("youngs_modulus", args.youngs_modulus, "Pa"),
+        poisson_ratio=args.poisson_ratio,
+        magnetization=check_positive("magnetization", args.magnetization, "A/m"),
+        magnetization_dir=tuple(args.magnetization_dir),
+        density=args.density,
+    )

@@ -353,8 +353,8 @@ class Model:
         self.rod_stiffness_ratio = wp.array(self.rod_stiffness_ratio_np, dtype=f64, device=dev)
         # Diagonal "damping" metric of the implicit pseudo-time stepping, from bending only
         # (E·I/h³ for positions, G·J/h for twists) so the step never depends on E·A.
-        self.rod_damping_position = wp.array(ei_min / h**3, dtype=f64, device=dev)
-        self.rod_damping_twist = wp.array(gj / h, dtype=f64, device=dev)
+        self.rod_damping_position = wp.array(ei_min / (lengths**2 * h), dtype=f64, device=dev)
+        self.rod_damping_twist = wp.array(gj * h / lengths**2, dtype=f64, device=dev)
         self.rod_clamped = wp.array(clamped.astype(np.int32), dtype=wp.int32, device=dev)
 
         self.node_rod = wp.array(node_rod, dtype=wp.int32, device=dev)

@@ -38,6 +38,7 @@ from ..frames import orthonormalize, parallel_transport, reference_twist
 from ..linalg import MODE_IDLE, MODE_PROBE, MODE_STEP, ldlt_solve_kernel
 from ..model import NODE_CLAMP
 from ..terms import Assembly, default_terms
+from ..terms.assembly import zero
 from ..validation import check_int_at_least, check_positive
 from .result import CONVERGED, DIVERGED, FAILED, NOT_CONVERGED, RUNNING, RelaxResult, apply_base_kernel
 
@@ -174,7 +175,6 @@ def accept_kernel(
     negative_pivots: wp.array(dtype=wp.int32),
     mu_max: f64,
     mu_min: f64,
-    iteration: int,
     # outputs
     mu: wp.array(dtype=f64),
     nu: wp.array(dtype=f64),
@@ -189,7 +189,7 @@ def accept_kernel(
     accepted[rod] = 0
     if m == MODE_IDLE:
         return
-    rod_iterations[rod] = iteration + 1
+    rod_iterations[rod] = rod_iterations[rod] + 1
     e0 = energy[rod]
     e1 = energy_trial[rod]
     tol_e = f64(64.0 * 2.220446049250313e-16) * energy_abs[rod]
@@ -204,8 +204,11 @@ def accept_kernel(
             mu[rod] = wp.max(mu[rod], f64(1.0e-3))
         else:
             step_scale[rod] = step_scale[rod] * f64(0.5)
-            if step_scale[rod] < f64(1.0e-12):
-                status[rod] = 4  # cannot leave the saddle
+            if step_scale[rod] < f64(1.0) / f64(64.0):
+                # no energy decrease along the non-positive pivot's direction down to displacements
+                # of L/1280: a zero mode (a symmetry, e.g. rotation about an axial field) or a
+                # pivot that is negative by round-off only. The state is marginally stable.
+                status[rod] = 1
         return
     ok = negative_pivots[rod] == 0 and wp.isfinite(e1)
     rho = f64(-1.0)
@@ -356,9 +359,10 @@ class SolverImplicit:
         *,
         tolerance: float = 1e-8,
         max_iterations: int = 500,
-        mu0: float = 1.0,
+        mu0: float = 0.01,
         retraction: bool = True,
         floor_factor: float = 100.0,
+        use_graph: bool = True,
     ):
         self.model = model
         self.terms = terms
@@ -394,6 +398,9 @@ class SolverImplicit:
         lin = np.ones(rc, dtype=np.int32) if not retraction else pins_interior
         self.linear_update = wp.array(lin, dtype=wp.int32, device=dev)
         self._terms_for = None
+        self._work = model.state()
+        self.use_graph = use_graph
+        self._graph_cache = None
 
     # -- pieces of one iteration ------------------------------------------------------------
     def _terms(self, control):
@@ -415,13 +422,14 @@ class SolverImplicit:
         a.zero(hessian=False)
         for term in self._terms(control):
             term.energy(m, state, control, a.energy, a.energy_abs, self.active)
+        wp.synchronize_device(m.device)
         wp.launch(init_rods_kernel, dim=m.rod_count, inputs=[a.energy, self._tolerance_in, f64(self.mu0)],
                   outputs=[self.status, self.mu, self.nu, self.step_scale, self.rod_iterations, self.escapes,
                            self.tolerance_rod], device=m.device)
         wp.launch(status_active_kernel, dim=m.rod_count, inputs=[self.status], outputs=[self.active],
                   device=m.device)
 
-    def step(self, state, control, iteration: int = 0) -> None:
+    def step(self, state, control) -> None:
         """One pseudo-time step for every running rod (no allocation: capturable)."""
         m = self.model
         a = self.assembly
@@ -430,7 +438,7 @@ class SolverImplicit:
         a.zero()
         for term in terms:
             term.evaluate(m, state, control, a, self.active, True)
-        self.residual.zero_()
+        zero(self.residual)
         wp.launch(residual_kernel, dim=m.dof_count,
                   inputs=[a.grad, m.dof_fixed, self.dof_rod, m.rod_dof_start, m.rod_force_scale,
                           m.rod_moment_scale, self.active], outputs=[self.residual], device=dev)
@@ -450,13 +458,13 @@ class SolverImplicit:
                           self.mode, m.rod_node_start, m.rod_edge_start, m.rod_dof_start, m.rod_segments,
                           m.node_kind, self.linear_update, control.base_d1, control.base_tangent],
                   outputs=[tr.x, tr.theta, tr.tangent, tr.ref_d1, tr.ref_twist], device=dev)
-        self.energy_trial.zero_()
-        self.energy_trial_abs.zero_()
+        zero(self.energy_trial)
+        zero(self.energy_trial_abs)
         for term in terms:
             term.energy(m, tr, control, self.energy_trial, self.energy_trial_abs, self.active)
         wp.launch(accept_kernel, dim=m.rod_count,
                   inputs=[self.mode, a.energy, a.energy_abs, self.energy_trial, self.g_dot_delta, self.delta_d_delta,
-                          self.negative_pivots, f64(self.mu_max), f64(self.mu_min), iteration],
+                          self.negative_pivots, f64(self.mu_max), f64(self.mu_min)],
                   outputs=[self.mu, self.nu, self.step_scale, self.accepted, self.status, self.rod_iterations,
                            self.escapes], device=dev)
         wp.launch(commit_kernel, dim=m.node_count,
@@ -466,28 +474,63 @@ class SolverImplicit:
         wp.launch(status_active_kernel, dim=m.rod_count, inputs=[self.status], outputs=[self.active], device=dev)
 
     # -- driver -------------------------------------------------------------------------------
+    def _graph(self, control):
+        """The captured step() on the solver's working state for ``control`` (recorded once).
+
+        Replaying a graph costs ~0.2 µs per recorded launch instead of ~10–60 µs of Python
+        launch overhead each; falls back to plain launches where capture is unavailable.
+        """
+        key = (id(control), id(control.field), id(getattr(control.field, "params", None)))
+        if not self.use_graph:
+            return None
+        if self._graph_cache is not None and self._graph_cache[0] == key:
+            return self._graph_cache[1]
+        work = self._work
+        # run once uncaptured so every module is loaded before recording
+        self.step(work, control)
+        wp.synchronize_device(self.model.device)
+        try:
+            with wp.ScopedCapture(device=self.model.device, force_module_load=False) as cap:
+                self.step(work, control)
+            graph = cap.graph
+        except Exception:  # capture not supported on this device/version: launch directly
+            self.use_graph = False
+            return None
+        self._graph_cache = (key, graph)
+        return graph
+
     def relax(self, state, control, *, max_iterations: int | None = None, check_every: int = 1,
               progress: bool = False) -> RelaxResult:
-        """Relax ``state`` in place to equilibrium under ``control``; returns a :class:`RelaxResult`."""
+        """Relax ``state`` in place to equilibrium under ``control``; returns a :class:`RelaxResult`.
+
+        The iterations run on the solver's own working state (so a captured graph can be
+        replayed), which is copied from ``state`` first and back into it at the end.
+        """
         m = self.model
         max_it = self.max_iterations if max_iterations is None else check_int_at_least("max_iterations",
                                                                                          max_iterations, 1)
         t0 = time.perf_counter()
-        self.prepare(state, control)
+        work = self._work
+        work.assign(state)
+        graph = self._graph(control)
+        work.assign(state)
+        self.prepare(work, control)
         bar = None
         if progress:
             from tqdm import tqdm
 
             bar = tqdm(total=m.rod_count, desc="relaxing", unit="rod", leave=False)
         it = 0
-        status_np = self.status.numpy()
+        check_every = max(1, int(check_every))
         while it < max_it:
-            self.step(state, control, it)
+            if graph is not None:
+                wp.capture_launch(graph)
+            else:
+                self.step(work, control)
             it += 1
             if it % check_every == 0 or it == max_it:
                 wp.synchronize_device(m.device)
-                status_np = self.status.numpy()
-                running = int(np.count_nonzero(status_np == RUNNING))
+                running = int(np.count_nonzero(self.status.numpy() == RUNNING))
                 if bar is not None:
                     bar.n = m.rod_count - running
                     bar.refresh()
@@ -496,6 +539,7 @@ class SolverImplicit:
         wp.synchronize_device(m.device)
         if bar is not None:
             bar.close()
+        state.assign(work)
         elapsed = time.perf_counter() - t0
         return self._result(state, control, elapsed)
 

@@ -15,6 +15,25 @@ def add_band(band: wp.array2d(dtype=f64), row: int, col: int, value: f64):
     wp.atomic_add(band, row, row - col, value)
 
 
+@wp.kernel
+def _zero_1d(a: wp.array(dtype=f64)):
+    a[wp.tid()] = f64(0.0)
+
+
+@wp.kernel
+def _zero_2d(a: wp.array2d(dtype=f64)):
+    i, j = wp.tid()
+    a[i, j] = f64(0.0)
+
+
+def zero(a: wp.array) -> None:
+    """Zero a float64 array with a kernel launch (unlike a memset, it is recorded by graph capture)."""
+    if a.ndim == 1:
+        wp.launch(_zero_1d, dim=a.shape[0], inputs=[a], device=a.device)
+    else:
+        wp.launch(_zero_2d, dim=a.shape, inputs=[a], device=a.device)
+
+
 class Assembly:
     """Buffers the energy terms write into.
 
@@ -32,8 +51,8 @@ class Assembly:
         self.energy_abs = wp.zeros(model.rod_count, dtype=f64, device=dev)
 
     def zero(self, hessian: bool = True) -> None:
-        self.grad.zero_()
+        zero(self.grad)
         if hessian:
-            self.band.zero_()
-        self.energy.zero_()
-        self.energy_abs.zero_()
+            zero(self.band)
+        zero(self.energy)
+        zero(self.energy_abs)

@@ -3,7 +3,9 @@
 At node i between edges a = i−1 and b = i (or, at a clamp, between the clamp frame at s = 0 and
 edge 0) with integration length l_i (Voronoi: (ℓ̄_a + ℓ̄_b)/2; ℓ̄_b/2 at the clamp):
 
-* curvature binormal  κb = 2 e_a × e_b / (|e_a||e_b| + e_a·e_b)
+* curvature binormal  κb = φ (t_a × t_b)/|t_a × t_b|, φ the turning angle between the edges
+  (Bergou et al. use 2 tan(φ/2) instead; the angle removes their O(h²κ²/3) relative error in
+  the bending moment, the largest discretisation error in the elastica benchmarks)
 * material curvatures κ1 = κb·(m1_a + m1_b)/2, κ2 = κb·(m2_a + m2_b)/2 (about d1 and d2)
 * twist               τ  = θ_b − θ_a + m_ref (reference twist)
 * energy              E_i = [E·I1 (κ1−κ̄1)² + E·I2 (κ2−κ̄2)² + G·J (τ−τ̄)²] / (2 l_i)
@@ -64,10 +66,33 @@ def stencil_geometry(q: vec11, t0: vec3, a10: vec3, t1: vec3, a11: vec3, mref_ol
 
 
 @wp.func
+def angle_over_sine(c: f64, s: f64):
+    """w = φ/sin φ and h = (sin φ − φ cos φ)/sin³ φ for the turning angle φ = atan2(s, c).
+
+    Both are smooth at φ = 0 (w → 1, h → 1/3); series there avoid 0/0.
+    """
+    phi = wp.atan2(s, c)
+    w = f64(1.0)
+    h = f64(1.0) / f64(3.0)
+    if phi > f64(1.0e-4):
+        w = phi / s
+        h = (s - phi * c) / (s * s * s)
+    else:
+        p2 = phi * phi
+        w = f64(1.0) + p2 / f64(6.0)
+        h = f64(1.0) / f64(3.0) + p2 * f64(2.0) / f64(15.0)
+    return w, h
+
+
+@wp.func
 def bend_twist_strain(q: vec11, t0: vec3, a10: vec3, t1: vec3, a11: vec3, mref_old: f64):
     """(κ1, κ2, τ): integrated material curvatures and twist at the stencil's node."""
     ea, eb, la, lb, m1a, m2a, m1b, m2b, mref = stencil_geometry(q, t0, a10, t1, a11, mref_old)
-    kb = wp.cross(ea, eb) * (f64(2.0) / (la * lb + wp.dot(ea, eb)))
+    ta = ea / la
+    tb = eb / lb
+    u = wp.cross(ta, tb)
+    w, h = angle_over_sine(wp.dot(ta, tb), wp.length(u))
+    kb = u * w
     k1 = f64(0.5) * wp.dot(kb, m1a + m1b)
     k2 = f64(0.5) * wp.dot(kb, m2a + m2b)
     return vec3(k1, k2, q[7] - q[3] + mref)
@@ -85,8 +110,12 @@ def bend_twist_gradient(q: vec11, t0: vec3, a10: vec3, t1: vec3, a11: vec3, mref
                         stiff: vec3, rest: vec3, inv_l: f64):
     """Energy and its gradient with respect to the 11 stencil DOFs [x_a, θ_a, x_b, θ_b, x_c]."""
     ea, eb, la, lb, m1a, m2a, m1b, m2b, mref = stencil_geometry(q, t0, a10, t1, a11, mref_old)
-    d = la * lb + wp.dot(ea, eb)
-    kb = wp.cross(ea, eb) * (f64(2.0) / d)
+    ta = ea / la
+    tb = eb / lb
+    u = wp.cross(ta, tb)
+    c = wp.dot(ta, tb)
+    w, h = angle_over_sine(c, wp.length(u))
+    kb = u * w
     v1 = (m1a + m1b) * f64(0.5)
     v2 = (m2a + m2b) * f64(0.5)
     k1 = wp.dot(kb, v1)
@@ -99,15 +128,20 @@ def bend_twist_gradient(q: vec11, t0: vec3, a10: vec3, t1: vec3, a11: vec3, mref
     c1 = stiff[0] * s1 * inv_l
     c2 = stiff[1] * s2 * inv_l
     ct = stiff[2] * st * inv_l
-    # ∇_{e_a}(κb·v) = [2 e_b × v − (κb·v)(|e_b| t_a + e_b)]/d ; ∇_{e_b}(κb·v) = [2 v × e_a − (κb·v)(|e_a| t_b + e_a)]/d
-    fa = ea * (lb / la) + eb
-    fb = eb * (la / lb) + ea
-    two = f64(2.0)
-    g_ea = (wp.cross(eb, v1) * two - fa * k1) * (c1 / d) + (wp.cross(eb, v2) * two - fa * k2) * (c2 / d)
-    g_eb = (wp.cross(v1, ea) * two - fb * k1) * (c1 / d) + (wp.cross(v2, ea) * two - fb * k2) * (c2 / d)
-    # reference twist: ∂m_ref/∂e_a = κb/(2|e_a|), ∂m_ref/∂e_b = κb/(2|e_b|) (Bergou et al. 2010)
-    g_ea = g_ea + kb * (f64(0.5) * ct / la)
-    g_eb = g_eb + kb * (f64(0.5) * ct / lb)
+    # κb = w u with u = t_a × t_b, w = φ/sin φ:  δ(κb·v) = w δ(u·v) − h (u·v) δc,  c = t_a·t_b
+    # ∇_{e_a}(u·v) = P_a (t_b × v)/ℓ_a,  ∇_{e_b}(u·v) = P_b (v × t_a)/ℓ_b,
+    # ∇_{e_a} c = P_a t_b/ℓ_a,  ∇_{e_b} c = P_b t_a/ℓ_b   (P = I − t tᵀ)
+    vv = v1 * c1 + v2 * c2  # combined: Σ_k c_k ∇(κb·v_k) = ∇(κb·vv) with vv fixed
+    uv = wp.dot(u, vv)
+    ga = wp.cross(tb, vv) * w - tb * (h * uv)
+    gb = wp.cross(vv, ta) * w - ta * (h * uv)
+    g_ea = (ga - ta * wp.dot(ta, ga)) / la
+    g_eb = (gb - tb * wp.dot(tb, gb)) / lb
+    # reference twist (Bergou et al. 2010): ∂m_ref/∂e = κb_tan/(2ℓ), κb_tan = 2 t_a × t_b/(1 + c),
+    # a property of parallel transport, independent of the curvature measure used for bending
+    kbt = u * (f64(2.0) / (f64(1.0) + c))
+    g_ea = g_ea + kbt * (f64(0.5) * ct / la)
+    g_eb = g_eb + kbt * (f64(0.5) * ct / lb)
     g_tha = f64(0.5) * (c1 * wp.dot(kb, m2a) - c2 * wp.dot(kb, m1a)) - ct
     g_thb = f64(0.5) * (c1 * wp.dot(kb, m2b) - c2 * wp.dot(kb, m1b)) + ct
     g = vec11()
