@@ -26,7 +26,7 @@ warnings.filterwarnings("ignore", message=".*detected mutated variable.*")
 from .fields import UniformField, direction  # noqa: E402
 from .model import Control, Model, RodBuilder, State  # noqa: E402
 from .sections import CircularSection, RectangularSection  # noqa: E402
-from .solvers import CONVERGED, DIVERGED, FAILED, NOT_CONVERGED, RelaxResult, SolverImplicit  # noqa: E402
+from .solvers import CONVERGED, DIVERGED, FAILED, NOT_CONVERGED, RelaxResult, SolverExplicit, SolverImplicit  # noqa: E402
 
 __all__ = [
     "CircularSection",
@@ -38,6 +38,7 @@ __all__ = [
     "UniformField",
     "direction",
     "SolverImplicit",
+    "SolverExplicit",
     "RelaxResult",
     "CONVERGED",
     "NOT_CONVERGED",

@@ -1,6 +1,7 @@
 """Solvers: implicit damped dynamics (Newton near rest) and an explicit damped baseline."""
 
+from .explicit import SolverExplicit
 from .implicit import SolverImplicit
 from .result import CONVERGED, DIVERGED, FAILED, NOT_CONVERGED, STATUS_NAMES, RelaxResult
 
-__all__ = ["SolverImplicit", "RelaxResult", "CONVERGED", "NOT_CONVERGED", "DIVERGED", "FAILED", "STATUS_NAMES"]
+__all__ = ["SolverImplicit", "SolverExplicit", "RelaxResult", "CONVERGED", "NOT_CONVERGED", "DIVERGED", "FAILED", "STATUS_NAMES"]

@@ -1,0 +1,153 @@
+"""Relaxation: buckling (eqs. 56–59), twist against a closed-form torsion case, rotational
+invariance, dissipation of accepted steps, honest statuses."""
+
+import math
+
+import numpy as np
+import pytest
+
+import analytic
+import warp_rods as wr
+from _helpers import relax_planar, tip_data
+from warp_rods import analysis, checks
+from warp_rods.presets import CantileverSpec, cantilever_model, planar_field
+from warp_rods.solvers import CONVERGED, NOT_CONVERGED
+from warp_rods.stability import critical_field_scale
+
+
+def test_eigen_critical_load_matches_euler_buckling():
+    """Linear stability of the straight rod in an antiparallel field: Λ_cr = π²/4 (eq. 58).
+    Discretisation error O(h²) ≈ 1e-4 at N = 100, tolerance 0.2 % (the issue's)."""
+    spec = CantileverSpec(segments=100)
+    model = cantilever_model(spec)
+    control = model.control(planar_field(spec, math.pi, 1.0))
+    s = critical_field_scale(model, model.state(), control)
+    assert abs(s / analytic.critical_load() - 1.0) < 2e-3
+
+
+def test_post_buckling_branch_and_onset():
+    """Exactly antiparallel field, no seeded imperfection: below Λ_cr the rod stays straight and is
+    reported stable; above it the solver leaves the unstable straight state along negative
+    curvature and lands on the buckled branch (tip angles within 0.05° of eq. 56); the onset
+    extrapolated from the branch (θ_L² linear in Λ near Λ_cr) is within 1 % of π²/4."""
+    spec = CantileverSpec(segments=100)
+    loads = np.array([2.0, 2.4, 2.6, 2.8, 3.0, 5.0, 10.0, 20.0, 30.0])
+    model, state, control, result = relax_planar(spec, math.pi, loads)
+    assert result.converged, result.summary()
+    angle, _ = tip_data(model, state, spec)
+    theta = np.abs(angle)  # deflection from +x, in either sense
+    ref = np.array([analytic.tip_angle(math.pi, lam) for lam in loads])
+    assert np.all(theta[loads < 2.4674] < 1e-10)
+    assert np.all(result.escapes[loads > 2.4674] >= 1)
+    np.testing.assert_allclose(np.degrees(theta[loads > 2.5]), np.degrees(ref[loads > 2.5]), atol=0.05)
+    # θ_L² ≈ c (Λ − Λ_cr) just above onset: extrapolate from Λ = 2.6, 2.8
+    l1, l2 = 2.6, 2.8
+    t1, t2 = theta[loads == l1][0] ** 2, theta[loads == l2][0] ** 2
+    onset = l1 - t1 * (l2 - l1) / (t2 - t1)
+    assert abs(onset / analytic.critical_load() - 1.0) < 1e-2
+
+
+def test_twist_matches_closed_form_torsion():
+    """Transverse magnetisation (along d1) and a field in the cross-section plane: the torque m×B
+    is axial, the rod stays straight and twists by ψ(s) with GJ ψ'' + MBA sin(β − ψ) = 0,
+    ψ(0) = 0, ψ'(L) = 0 — the elastica equation with Λ_t = MBAL²/(GJ), so ψ(L) is eq. 41's θ_L.
+    Tolerance 0.01° as for bending (same second-order clamp treatment)."""
+    spec = CantileverSpec(segments=100, magnetization_dir=(1.0, 0.0, 0.0))
+    model = cantilever_model(spec)
+    gj = spec.youngs_modulus / (2 * 1.5) * spec.section().torsion_constant
+    area = spec.section().area
+    for beta, lam_t in [(math.radians(90), 2.0), (math.radians(150), 5.0)]:
+        b = lam_t * gj / (spec.magnetization * area * spec.length**2)
+        # d1 = +y at the base; β measured about +x from d1 toward d2 = +z
+        field = wr.UniformField([0.0, b * math.cos(beta), b * math.sin(beta)])
+        control = model.control(field)
+        state = model.state()
+        result = wr.SolverImplicit(model).relax(state, control)
+        assert result.converged
+        d1, d2, t = analysis.material_frames(model, state)
+        psi = math.atan2(d1[-1, 2], d1[-1, 1])
+        expected = analytic.tip_angle(beta, lam_t)
+        assert abs(math.degrees(psi - expected)) < 0.01
+        x = state.x.numpy()
+        assert np.max(np.abs(x[:, 1:])) < 1e-12 * spec.length + 1e-15
+
+
+def test_rotational_invariance_out_of_plane():
+    """Rotating the field about the rod axis (+x) by α rotates the solution by α (circular
+    section, axial magnetisation): tip positions agree to 1e-10 L."""
+    spec = CantileverSpec(segments=60)
+    phi, lam = math.radians(120), 8.0
+    _, state0, _, _ = relax_planar(spec, phi, lam)
+    tip0 = state0.x.numpy()[-1]
+    alpha = 0.7
+    model = cantilever_model(spec)
+    b = spec.field_for_load(lam)
+    field = wr.UniformField([b * math.cos(phi), b * math.sin(phi) * math.cos(alpha), b * math.sin(phi) * math.sin(alpha)])
+    state = model.state()
+    result = wr.SolverImplicit(model).relax(state, model.control(field))
+    assert result.converged
+    ca, sa = math.cos(alpha), math.sin(alpha)
+    rot = np.array([[1, 0, 0], [0, ca, -sa], [0, sa, ca]])
+    np.testing.assert_allclose(state.x.numpy()[-1], rot @ tip0, atol=1e-10 * spec.length)
+
+
+def test_accepted_steps_never_increase_energy():
+    """Dissipation: along the damped pseudo-time iteration the energy of the committed state is
+    non-increasing (to its round-off, 64 ε Σ|E_i|)."""
+    spec = CantileverSpec(segments=50)
+    model = cantilever_model(spec)
+    control = model.control(planar_field(spec, math.radians(170), 20.0))
+    state = model.state()
+    solver = wr.SolverImplicit(model)
+    solver.prepare(state, control)
+    energies = []
+    for _ in range(40):
+        solver.step(state, control)
+        energies.append(checks.energy(model, state, control)[0])
+        if solver.status.numpy()[0] != 0:
+            break
+    assert solver.status.numpy()[0] == CONVERGED
+    e = np.array(energies)
+    scale = 64 * np.finfo(float).eps * np.max(np.abs(e)) * 10
+    assert np.all(np.diff(e) <= scale)
+    assert e[-1] < e[0]
+
+
+def test_iteration_cap_reports_not_converged():
+    spec = CantileverSpec(segments=40)
+    model, state, control, result = relax_planar(spec, math.radians(135), 10.0, max_iterations=2)
+    assert result.status_codes[0] == NOT_CONVERGED
+    assert not result.converged
+    assert result.residual[0] > result.tolerance[0]
+    assert np.all(np.isfinite(state.x.numpy()))
+    with pytest.raises(RuntimeError, match="did not converge"):
+        result.raise_if_failed()
+
+
+def test_batch_rods_are_independent():
+    """A batch gives each rod the same answer as solving it alone (to 1e-12 L)."""
+    spec = CantileverSpec(segments=30)
+    phis = np.radians([20.0, 100.0, 175.0])
+    loads = np.array([1.0, 6.0, 12.0])
+    model, state, control, result = relax_planar(spec, phis, loads)
+    assert result.converged
+    _, tips = tip_data(model, state, spec)
+    for k in range(3):
+        m1, s1, c1, r1 = relax_planar(spec, phis[k], loads[k])
+        _, tip1 = tip_data(m1, s1, spec)
+        np.testing.assert_allclose(tips[k], tip1[0], atol=1e-12)
+
+
+def test_explicit_fire_reaches_the_same_equilibrium():
+    """The explicit FIRE baseline and the implicit solver relax to the same discrete equilibrium:
+    both stop at residual 1e-8, so tip positions agree to ~1e-8 L (tolerance 1e-7 L)."""
+    spec = CantileverSpec(segments=12)
+    model, state, control, result = relax_planar(spec, math.radians(120), 6.0)
+    assert result.converged
+    model2 = cantilever_model(spec)
+    control2 = model2.control(planar_field(spec, math.radians(120), 6.0))
+    state2 = model2.state()
+    r2 = wr.SolverExplicit(model2).relax(state2, control2, max_steps=200_000)
+    assert r2.converged, r2.summary()
+    assert r2.iterations[0] > 100 * result.iterations[0]  # why the implicit solver exists
+    np.testing.assert_allclose(state2.x.numpy(), state.x.numpy(), atol=1e-7 * spec.length)
