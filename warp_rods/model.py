@@ -192,6 +192,10 @@ class RodBuilder:
             for j in range(n):
                 d1[j] = _transport(prev_t, tangents[j], prev_d1)
                 prev_t, prev_d1 = tangents[j], d1[j]
+        elif not np.any(kappa) and rest_twist == 0.0:
+            # straight rod along the base tangent (the common case: no per-edge loop)
+            pos = base + np.outer(np.arange(n + 1) * h, frame[:, 2])
+            d1 = np.tile(frame[:, 0], (n, 1))
         else:
             # Integrate the frame with constant (κ1, κ2, τ) exactly over each edge; the edge
             # direction is the frame's t at the edge midpoint. The discrete rest strains are
@@ -388,6 +392,10 @@ class Model:
             ns = node_start[r]
             tt = np.diff(x[ns : ns + n + 1], axis=0)
             tt /= np.linalg.norm(tt, axis=1)[:, None]
+            if spec.rest_twist == 0.0 and np.all(tt == spec.base_frame[:, 2]) and np.all(spec.rest_d1 == spec.base_frame[:, 0]):
+                # straight along the base tangent: transport is the identity, θ = 0
+                t[es : es + n], a1[es : es + n], theta[es : es + n] = tt, spec.base_frame[:, 0], 0.0
+                continue
             prev_t, prev_a = spec.base_frame[:, 2], spec.base_frame[:, 0]
             for j in range(n):
                 a = _transport(prev_t, tt[j], prev_a)
