@@ -1,0 +1,75 @@
+"""Scenes run as a user runs them: small settings, JSON written with the documented keys, and
+bad input ending in a one-line error with exit code 2."""
+
+import json
+import math
+import os
+import subprocess
+import sys
+
+import pytest
+
+from scenes import buckling, cantilever, deflection_sweep
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def test_cantilever_json_and_plot(tmp_path):
+    out = tmp_path / "c.json"
+    png = tmp_path / "c.png"
+    code = cantilever.main(["--segments", "40", "--phi-deg", "135", "--load", "10", "--json", str(out),
+                            "--plot", str(png), "--quiet"])
+    assert code == 0
+    d = json.loads(out.read_text())
+    for key in ("load", "tip_angle_deg", "tip_position_over_L", "tip_frame", "centerline_over_L", "converged",
+                "residual", "iterations", "solve_time_s", "build_time_s", "analytic", "error", "base_reaction"):
+        assert key in d, key
+    assert d["converged"] and d["load"] == 10.0
+    assert set(d["tip_frame"]) == {"d1", "d2", "t"}
+    assert len(d["centerline_over_L"]) == 41
+    # N = 40: O(h²) error ≈ 0.011° (measured constant 0.0017° at N = 100, ×6.25)
+    assert d["error"]["tip_angle_deg"] < 0.02
+    assert png.stat().st_size > 10_000
+
+
+def test_cantilever_3d_case_has_no_analytic_block(tmp_path):
+    out = tmp_path / "c.json"
+    code = cantilever.main(["--segments", "30", "--field-dir", "0", "1", "1", "--field-mt", "20",
+                            "--magnetization-dir", "0", "1", "0", "--json", str(out), "--quiet"])
+    assert code == 0
+    d = json.loads(out.read_text())
+    assert "analytic" not in d and d["converged"]
+    assert abs(d["field_mT"] - 20.0) < 1e-12
+
+
+def test_deflection_sweep_small(tmp_path):
+    out = tmp_path / "s.json"
+    code = deflection_sweep.main(["--segments", "30", "--phi-deg", "60", "180", "--loads", "2", "5",
+                                  "--json", str(out), "--quiet"])
+    assert code == 0
+    d = json.loads(out.read_text())
+    assert d["rod_count"] == 4 and d["converged"]
+    assert d["max_error_tip_angle_deg"] < 0.05  # N = 30: O(h²) ≈ 0.03°
+
+
+def test_buckling_small(tmp_path):
+    out = tmp_path / "b.json"
+    code = buckling.main(["--segments", "40", "--max-load", "8", "--json", str(out), "--quiet"])
+    assert code == 0
+    d = json.loads(out.read_text())
+    lam_cr = math.pi**2 / 4
+    assert abs(d["critical_load_eigen"] / lam_cr - 1) < 2e-3
+    assert abs(d["critical_load_sweep"] / lam_cr - 1) < 1e-2
+    assert abs(d["critical_field_mT"] - 3.088) < 0.01
+    assert all(p["error_deg"] < 0.1 for p in d["post_buckling"])
+
+
+@pytest.mark.parametrize("args,name", [(["--radius", "-1"], "radius"), (["--segments", "0"], "segments"),
+                                       (["--phi-deg", "nan"], "phi_deg"), (["--device", "tpu"], "device")])
+def test_cli_bad_input_is_one_line_error(args, name):
+    proc = subprocess.run([sys.executable, "-m", "scenes.cantilever", *args, "--quiet"], cwd=ROOT,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    lines = [l for l in proc.stderr.splitlines() if l.startswith("error:")]
+    assert len(lines) == 1 and name in lines[0]
+    assert "Traceback" not in proc.stderr
