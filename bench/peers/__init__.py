@@ -1,0 +1,1 @@
+"""Peer solvers (other codes) for the error-vs-runtime benchmark."""
