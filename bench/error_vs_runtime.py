@@ -1,0 +1,299 @@
+"""Error against run time: the planar magnetic cantilever solved by our solvers and the peers, in
+the same process on the same machine, against the closed form (``analytic``).
+
+    python -m bench.error_vs_runtime                 # full table, JSON and PNG in bench/results/
+    python -m bench.error_vs_runtime --quick         # N ≤ 100, two cases
+
+Solvers:
+* ``warp_rods implicit``: SolverImplicit (damped Newton, banded LDLᵀ in Warp, graph replay), tol 1e-8.
+* ``warp_rods FIRE``: SolverExplicit (explicit FIRE at half the stability limit), tol 1e-8.
+* ``PyElastica (shifted clamp)`` / ``PyElastica (default clamp)``: explicit Cosserat rods with the
+  magnetic torque as a forcing class, largest stable dt, fastest-settling damping, stopped by a
+  residual test (bench/peers/pyelastica_cantilever.py). The default clamp fixes the first element
+  (first order); the shifted one puts the clamp at s = 0 (second order).
+* ``scipy solve_bvp``: the planar ODE θ'' + Λ sin(φ − θ) = 0 at several tolerances (points are
+  labelled by tolerance instead of N).
+Times are wall-clock after a warm-up (Warp kernels built/loaded, numba JIT compiled); Warp's
+kernel build time is reported separately. Memory: bytes of the Warp arrays a solve holds for our
+solvers; Python-heap peak (tracemalloc) during the solve for the peers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import time
+import tracemalloc
+
+import numpy as np
+
+from bench.common import best_time, machine_info, warp_bytes, write_json
+
+CASES = [(90.0, 5.0), (135.0, 10.0), (179.9, 4.0), (45.0, 30.0)]
+SEGMENTS = [25, 50, 100, 200, 400, 800]
+RESULTS = os.path.join(os.path.dirname(__file__), "results")
+
+
+def reference(phi, load):
+    import analytic
+
+    th = float(analytic.tip_angle(phi, load))
+    dx, dy = (float(v) for v in analytic.tip_position(phi, load))
+    return th, np.array([dx, dy])
+
+
+def run_ours(kind, phi, load, n, ref, max_steps):
+    import warp_rods as wr
+    from warp_rods.presets import CantileverSpec, cantilever_model, planar_field
+
+    spec = CantileverSpec(segments=n)
+    t0 = time.perf_counter()
+    model = cantilever_model(spec)
+    control = model.control(planar_field(spec, phi, load))
+    if kind == "implicit":
+        solver = wr.SolverImplicit(model)
+        relax = lambda st: solver.relax(st, control)  # noqa: E731
+    else:
+        solver = wr.SolverExplicit(model)
+        relax = lambda st: solver.relax(st, control, max_steps=max_steps)  # noqa: E731
+    init = model.state()
+    state = model.state()
+    relax(state)  # warm-up: kernels built or loaded, graph captured
+    setup = time.perf_counter() - t0
+
+    def once():
+        state.assign(init)
+        return relax(state)
+
+    wall, result = best_time(once, repeats=3 if kind == "implicit" else 1)
+    t = state.tangent.numpy()[-1]
+    angle = math.atan2(t[1], t[0])
+    tip = state.x.numpy()[-1, :2] / spec.length
+    return {
+        "wall_time_s": wall,
+        "iterations": int(result.iterations[0]),
+        "converged": bool(result.converged),
+        "residual": float(result.residual[0]),
+        "tip_angle_error_deg": abs(math.degrees(angle - ref[0])),
+        "tip_position_error_L": float(np.linalg.norm(tip - ref[1])),
+        "memory_bytes": warp_bytes(model, solver, state, init),
+        "setup_time_s": setup,
+    }
+
+
+def run_pyelastica(clamp, phi, load, n, ref, max_time):
+    from bench.peers.pyelastica_cantilever import solve_pyelastica
+    from warp_rods.model import DEFAULT_DENSITY
+    from warp_rods.presets import DEFAULT_LENGTH, DEFAULT_MAGNETIZATION, DEFAULT_RADIUS, DEFAULT_YOUNGS_MODULUS
+
+    tracemalloc.start()
+    out = solve_pyelastica(phi, load, n, clamp=clamp, max_time=max_time, length=DEFAULT_LENGTH, radius=DEFAULT_RADIUS,
+                           youngs_modulus=DEFAULT_YOUNGS_MODULUS, magnetization=DEFAULT_MAGNETIZATION,
+                           density=DEFAULT_DENSITY)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    tip = np.asarray(out["tip_position_over_L"])[:2]
+    return {
+        "wall_time_s": float(out["wall_time_s"]),
+        "iterations": int(out["steps"]),
+        "converged": bool(out["converged"]),
+        "residual": float(out["residual"]),
+        "tip_angle_error_deg": abs(math.degrees(out["tip_angle"] - ref[0])),
+        "tip_position_error_L": float(np.linalg.norm(tip - ref[1])),
+        "memory_bytes": int(peak),
+        "dt": float(out.get("dt", float("nan"))),
+    }
+
+
+def solve_bvp_planar(phi, load, tol):
+    """scipy solve_bvp on θ'' = −Λ sin(φ − θ), x' = cos θ, y' = sin θ with an analytic Jacobian, seeded
+    with the small-load shape (amplitude capped at φ; half of φ near the antiparallel case, so it
+    lands on the buckled branch): what a user would write for the planar problem."""
+    from scipy.integrate import solve_bvp
+
+    s = np.linspace(0.0, 1.0, 11)
+    amp = min(0.5 * load * math.sin(phi), phi) if phi < math.radians(170) else 0.5 * phi
+    th = amp * (2 * s - s * s)
+    y0 = np.vstack([th, amp * (2 - 2 * s), s, np.zeros_like(s)])
+
+    def f(_s, y):
+        return np.vstack([y[1], -load * np.sin(phi - y[0]), np.cos(y[0]), np.sin(y[0])])
+
+    def jac(_s, y):
+        n = y.shape[1]
+        j = np.zeros((4, 4, n))
+        j[0, 1] = 1.0
+        j[1, 0] = load * np.cos(phi - y[0])
+        j[2, 0] = -np.sin(y[0])
+        j[3, 0] = np.cos(y[0])
+        return j
+
+    def bc(ya, yb):
+        return np.array([ya[0], yb[1], ya[2], ya[3]])
+
+    return solve_bvp(f, bc, s, y0, fun_jac=jac, tol=tol, max_nodes=100_000)
+
+
+def run_bvp(phi, load, tol, ref):
+    solve_bvp_planar(phi, load, tol)  # warm-up
+    tracemalloc.start()
+    wall, out = best_time(lambda: solve_bvp_planar(phi, load, tol), repeats=3)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    yb = out.y[:, -1]
+    return {
+        "wall_time_s": wall,
+        "iterations": int(out.x.size),
+        "converged": bool(out.status == 0),
+        "residual": float(np.max(out.rms_residuals)) if out.rms_residuals.size else float("nan"),
+        "tip_angle_error_deg": abs(math.degrees(yb[0] - ref[0])),
+        "tip_position_error_L": float(np.linalg.norm(yb[2:4] - ref[1])),
+        "memory_bytes": int(peak),
+    }
+
+
+def plot(path, rows, cases):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    solvers = sorted({r["solver"] for r in rows})
+    fig, axes = plt.subplots(1, len(cases), figsize=(4.6 * len(cases), 4.2), squeeze=False)
+    markers = dict(zip(solvers, "osD^vx*"))
+    for ax, (phi, load) in zip(axes[0], cases):
+        for s in solvers:
+            pts = [r for r in rows if r["solver"] == s and r["phi_deg"] == phi and r["load"] == load
+                   and r["tip_angle_error_deg"] > 0]
+            if not pts:
+                continue
+            pts.sort(key=lambda r: r["wall_time_s"])
+            ax.loglog([p["wall_time_s"] for p in pts], [p["tip_angle_error_deg"] for p in pts],
+                      marker=markers[s], ms=5, lw=1, label=s)
+            for p in pts:
+                ax.annotate(p["label"], (p["wall_time_s"], p["tip_angle_error_deg"]), fontsize=6,
+                            xytext=(3, 3), textcoords="offset points")
+        ax.set_title(f"φ = {phi:g}°, Λ = {load:g}", fontsize=10)
+        ax.set_xlabel("wall time to equilibrium [s]")
+        ax.set_ylabel("tip-angle error [deg]")
+        ax.grid(alpha=0.3, which="both")
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true", help="N <= 100 and two cases")
+    p.add_argument("--segments", type=int, nargs="+", default=None)
+    p.add_argument("--peer-max-segments", type=int, default=100, help="largest N run with PyElastica")
+    p.add_argument("--fire-max-segments", type=int, default=100, help="largest N run with FIRE")
+    p.add_argument("--no-pyelastica", action="store_true")
+    p.add_argument("--json", default=os.path.join(RESULTS, "error_vs_runtime.json"))
+    p.add_argument("--plot", default=os.path.join(RESULTS, "error_vs_runtime.png"))
+    args = p.parse_args(argv)
+    cases = CASES[:2] if args.quick else CASES
+    segs = args.segments or ([25, 50, 100] if args.quick else SEGMENTS)
+
+    have_pe = not args.no_pyelastica
+    if have_pe:
+        try:
+            import bench.peers.pyelastica_cantilever  # noqa: F401
+            import elastica  # noqa: F401
+        except ImportError as exc:
+            print(f"PyElastica not available ({exc}); install the peers with: pip install -e '.[bench]'")
+            have_pe = False
+
+    import warp as wp
+
+    t0 = time.perf_counter()
+    import warp_rods  # noqa: F401
+
+    wp.init()
+    info = machine_info()
+    print(f"machine: {info.get('cpu', '?')}, {info['cpu_count']} cores; warp {info['warp']}")
+
+    rows = []
+    from tqdm import tqdm
+
+    jobs = []
+    for phi, load in cases:
+        for n in segs:
+            jobs.append(("warp_rods implicit", phi, load, n))
+            if n <= args.fire_max_segments:
+                jobs.append(("warp_rods FIRE", phi, load, n))
+            if have_pe and n <= args.peer_max_segments:
+                jobs.append(("PyElastica (shifted clamp)", phi, load, n))
+                if n <= min(args.peer_max_segments, 50):
+                    jobs.append(("PyElastica (default clamp)", phi, load, n))
+        for tol in (1e-3, 1e-5, 1e-7, 1e-9):
+            jobs.append(("scipy solve_bvp", phi, load, tol))
+    for name, phi, load, n in tqdm(jobs, desc="benchmark", unit="run"):
+        ref = reference(math.radians(phi), load)
+        ph = math.radians(phi)
+        if name == "warp_rods implicit":
+            r = run_ours("implicit", ph, load, n, ref, None)
+        elif name == "warp_rods FIRE":
+            r = run_ours("explicit", ph, load, n, ref, 3_000_000)
+        elif name.startswith("PyElastica"):
+            r = run_pyelastica("shifted" if "shifted" in name else "default", ph, load, n, ref, max_time=None)
+        else:
+            r = run_bvp(ph, load, n, ref)
+        label = f"tol {n:g}" if name == "scipy solve_bvp" else f"N={n}"
+        rows.append({"solver": name, "phi_deg": phi, "load": load, "segments": None if name == "scipy solve_bvp" else n,
+                     "label": label, **r})
+    total = time.perf_counter() - t0
+
+    from scenes.common import print_table
+
+    print_table(["solver", "phi", "load", "N/tol", "time [ms]", "iters/steps", "angle err [deg]", "pos err [L]",
+                 "residual", "memory [kB]", "ok"],
+                [[r["solver"], r["phi_deg"], r["load"], r["label"], f"{r['wall_time_s'] * 1e3:.2f}", r["iterations"],
+                  f"{r['tip_angle_error_deg']:.2e}", f"{r['tip_position_error_L']:.2e}", f"{r['residual']:.1e}",
+                  f"{r['memory_bytes'] / 1024:.0f}", "yes" if r["converged"] else "NO"] for r in rows])
+
+    # targets (issue: error against run time)
+    def pick(solver, phi, load, n):
+        for r in rows:
+            if r["solver"] == solver and r["phi_deg"] == phi and r["load"] == load and r["segments"] == n:
+                return r
+        return None
+
+    targets = []
+    ours = pick("warp_rods implicit", 135.0, 10.0, 100)
+    if ours:
+        targets.append(("N=100, φ=135°, Λ=10 in ≤ 10 ms", ours["wall_time_s"] <= 0.010,
+                        f"{ours['wall_time_s'] * 1e3:.2f} ms"))
+        targets.append(("... at tip-angle error ≤ 0.01°", ours["tip_angle_error_deg"] <= 0.01,
+                        f"{ours['tip_angle_error_deg']:.2e}°"))
+        pe = pick("PyElastica (shifted clamp)", 135.0, 10.0, 100)
+        if pe:
+            ratio = pe["wall_time_s"] / ours["wall_time_s"]
+            targets.append(("≥ 300× faster than PyElastica at N=100, lower error",
+                            ratio >= 300 and ours["tip_angle_error_deg"] < pe["tip_angle_error_deg"],
+                            f"{ratio:.0f}×, error {ours['tip_angle_error_deg']:.1e}° vs {pe['tip_angle_error_deg']:.1e}°"))
+        bvp = [r for r in rows if r["solver"] == "scipy solve_bvp" and r["phi_deg"] == 135.0 and r["load"] == 10.0]
+        if bvp:
+            best = min((r for r in bvp if r["tip_angle_error_deg"] <= 0.01), key=lambda r: r["wall_time_s"], default=None)
+            if best:
+                ratio = ours["wall_time_s"] / best["wall_time_s"]
+                targets.append(("within 3× of solve_bvp (at ≤ 0.01°)", ratio <= 3.0,
+                                f"{ratio:.2f}× ({best['wall_time_s'] * 1e3:.2f} ms at {best['label']})"))
+    near = pick("warp_rods implicit", 179.9, 4.0, 100)
+    if near:
+        targets.append(("near bifurcation (φ=179.9°, Λ=4, N=100) ≤ 50 ms", near["wall_time_s"] <= 0.050,
+                        f"{near['wall_time_s'] * 1e3:.2f} ms, {near['iterations']} iterations"))
+    print()
+    print_table(["target", "holds", "measured"], [[t, "yes" if ok else "NO", m] for t, ok, m in targets])
+    print(f"\ntotal benchmark time {total:.1f} s")
+    write_json(args.json, {"machine": info, "rows": rows,
+                           "targets": [{"target": t, "holds": ok, "measured": m} for t, ok, m in targets]})
+    plot(args.plot, rows, cases)
+    print(f"wrote {args.plot}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
