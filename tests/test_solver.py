@@ -151,3 +151,58 @@ def test_explicit_fire_reaches_the_same_equilibrium():
     assert r2.converged, r2.summary()
     assert r2.iterations[0] > 100 * result.iterations[0]  # why the implicit solver exists
     np.testing.assert_allclose(state2.x.numpy(), state.x.numpy(), atol=1e-7 * spec.length)
+
+
+def test_gravity_cantilever_matches_euler_bernoulli():
+    """A stiff cantilever under its own weight: tip deflection qL⁴/(8EI), q = ρAg (linear beam
+    theory). Deflection 1e-4 L, so the geometric nonlinearity is ~1e-8 relative; tolerance 1e-3
+    covers the O(h²) discretisation error at N = 40 (≈ 2e-4 relative)."""
+    b = wr.RodBuilder()
+    b.set_gravity((0.0, -9.81, 0.0))
+    sec = wr.CircularSection(1e-3)
+    e_mod, rho, length = 2e9, 1000.0, 0.05
+    b.add_rod(length=length, segments=40, section=sec, youngs_modulus=e_mod, density=rho)
+    model = b.finalize()
+    state = model.state()
+    result = wr.SolverImplicit(model).relax(state, model.control())
+    assert result.converged
+    q = rho * sec.area * 9.81
+    expected = q * length**4 / (8 * e_mod * sec.second_moments[1])
+    tip = state.x.numpy()[-1]
+    assert 1e-5 < expected / length < 1e-3
+    assert abs(-tip[1] / expected - 1.0) < 1e-3
+
+
+def test_prescribed_base_motion_moves_the_rod_rigidly():
+    """With no load, moving and rotating the clamp (Control.set_base_pose) carries the straight rod
+    with it: every node at base + s·t_new to 1e-12 L."""
+    spec = CantileverSpec(segments=20)
+    model = cantilever_model(spec)
+    control = model.control()
+    state = model.state()
+    ang = math.radians(30.0)
+    c, s = math.cos(ang), math.sin(ang)
+    rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    frame = rz @ model.base_frame_np[0]
+    base = np.array([0.01, -0.002, 0.003])
+    control.set_base_pose([base], [frame])
+    result = wr.SolverImplicit(model).relax(state, control)
+    assert result.converged
+    s_nodes = np.linspace(0.0, spec.length, 21)
+    expected = base + np.outer(s_nodes, frame[:, 2])
+    np.testing.assert_allclose(state.x.numpy(), expected, atol=1e-12 * spec.length)
+
+
+def test_pinned_tip_stays_put():
+    """A clamped rod with its tip node pinned (propped cantilever) under gravity: the pin holds
+    exactly and the relaxation converges."""
+    b = wr.RodBuilder()
+    b.set_gravity((0.0, -9.81, 0.0))
+    b.add_rod(length=0.05, segments=30, section=wr.CircularSection(1e-3), youngs_modulus=1e6, pinned_nodes=[30])
+    model = b.finalize()
+    state = model.state()
+    x0 = state.x.numpy()[-1].copy()
+    result = wr.SolverImplicit(model).relax(state, model.control())
+    assert result.converged
+    np.testing.assert_array_equal(state.x.numpy()[-1], x0)
+    assert state.x.numpy()[15, 1] < 0.0
