@@ -23,6 +23,8 @@ G[i, j] = ∂B_i/∂x_j, ``has_gradient = True`` and ``set(...)``, which writes 
   (a jump of the multipole error there: size the box to contain the rod's reach,
   :func:`workspace_bounds`).
 * :class:`SumField` — superposition of any of these and :class:`~warp_rods.fields.UniformField`.
+* :class:`MagneticTorqueTerm` — the torque-only model (body force switched off) in a
+  non-uniform field, with the field lagged per step so the energy-based solver converges.
 * :class:`RotatingUniformField` — B(φ) of constant magnitude rotating about an axis, written
   into a :class:`~warp_rods.fields.UniformField` (the time variation lives in the Control).
 
@@ -37,8 +39,10 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from ._types import f64, mat33, vec3
+from ._types import f64, mat33, mat77, vec3, vec7
 from .fields import UniformField
+from .frames import material_d1, material_d2, orthonormalize, parallel_transport
+from .terms.assembly import add_band
 from .validation import check_finite, check_int_at_least, check_positive, check_vector
 
 wp.set_module_options({"enable_backward": False})
@@ -46,6 +50,7 @@ wp.set_module_options({"enable_backward": False})
 MU_0 = wp.constant(wp.float64(4e-7 * math.pi))  # vacuum permeability [T·m/A]
 MU_0_OVER_4PI = wp.constant(wp.float64(1e-7))  # μ0/(4π) [T·m/A]
 DIPOLE_CORE_RADIUS = wp.constant(wp.float64(1e-9))  # [m]: B = ∇B = 0 closer than this to a dipole
+FROZEN_FD_STEP = wp.constant(wp.float64(1.0e-5))  # Hessian difference step (× edge length for positions)
 
 #: μ0 [T·m/A] on the host.
 MU0 = 4e-7 * math.pi
@@ -298,12 +303,6 @@ def bspline_weights(t: f64):
 
 
 @wp.func
-def grid_coef(params: wp.array2d(dtype=f64), off: int, width: int, k: int):
-    """Coefficient ``k`` of the flattened grid, spread over the rows (``width`` per row)."""
-    return params[k // width, off + GRID_HEADER + k % width]
-
-
-@wp.func
 def grid_cell(u: f64, n: int):
     """Cell index in [0, n−2] and fraction in [0, 1] of grid coordinate ``u`` (node units)."""
     i = int(wp.floor(u))
@@ -335,7 +334,7 @@ def grid_eval(params: wp.array2d(dtype=f64), rod: int, off: int, xl: vec3, with_
     nx = int(params[rod, off + 18])
     ny = int(params[rod, off + 19])
     nz = int(params[rod, off + 20])
-    width = int(params[rod, off + 30])
+    lines_per_row = int(params[rod, off + 30])
     hx = params[rod, off + 15]
     hy = params[rod, off + 16]
     hz = params[rod, off + 17]
@@ -345,29 +344,34 @@ def grid_eval(params: wp.array2d(dtype=f64), rod: int, off: int, xl: vec3, with_
     wx, dx = bspline_weights(tx)
     wy, dy = bspline_weights(ty)
     wz, dz = bspline_weights(tz)
-    # coefficients are stored with one mirrored layer around the sample grid: node i ↦ i + 1
+    # coefficients are stored with one extra layer around the sample grid (node i ↦ i + 1) as
+    # z-lines of 3·(nz + 2) values, ``lines_per_row`` whole lines per params row
     py = ny + 2
-    pz = nz + 2
+    line = 3 * (nz + 2)
     b = vec3()
     gx = vec3()
     gy = vec3()
     gz = vec3()
-    # one loop over the 4×4×4 stencil with a bound read from params (64, in the header), so Warp
-    # does not unroll it: unrolled, the kernels that call this take ~10 s longer to compile
+    # the 16 z-lines of the 4×4×4 stencil, with a loop bound read from params (16, in the header)
+    # so that Warp does not unroll it: unrolled, the kernels calling this compile ~10 s longer
     span = int(params[rod, off + 31])
     for q in range(span):
-        a = q // 16
-        c = (q // 4) % 4
-        e = q % 4
-        k = (((ix + a) * py + (iy + c)) * pz + iz + e) * 3
-        coef = vec3(grid_coef(params, off, width, k), grid_coef(params, off, width, k + 1),
-                    grid_coef(params, off, width, k + 2))
+        a = q // 4
+        c = q % 4
+        index = (ix + a) * py + iy + c
+        row = index // lines_per_row
+        col = off + GRID_HEADER + (index % lines_per_row) * line + 3 * iz
         wac = wx[a] * wy[c]
-        b = b + coef * (wac * wz[e])
-        if with_grad != 0:
-            gx = gx + coef * (dx[a] * wy[c] * wz[e])
-            gy = gy + coef * (wx[a] * dy[c] * wz[e])
-            gz = gz + coef * (wac * dz[e])
+        dac = dx[a] * wy[c]
+        adc = wx[a] * dy[c]
+        for e in range(4):
+            k = col + 3 * e
+            coef = vec3(params[row, k], params[row, k + 1], params[row, k + 2])
+            b = b + coef * (wac * wz[e])
+            if with_grad != 0:
+                gx = gx + coef * (dac * wz[e])
+                gy = gy + coef * (adc * wz[e])
+                gz = gz + coef * (wac * dz[e])
     g = mat33()
     if with_grad != 0:
         for i in range(3):
@@ -457,9 +461,10 @@ class MagnetField(_FieldBase):
         rod_count, device: as for every field.
 
     ``params`` row r: [R (9, row-major), p (3), grid origin (3), 1/h (3), node counts (3),
-    box min (3), box max (3), local dipole moment (3), row width W, stencil size 64] then W coefficients: the
-    padded grid's 3·(nx+2)(ny+2)(nz+2) B-spline coefficients are spread over the rows in order
-    (row k // W holds coefficient k), so every rod has its own pose but the grid is stored once.
+    box min (3), box max (3), local dipole moment (3), z-lines per row n_l, 16] then W = n_l·3(nz+2)
+    coefficients: the padded grid's (nx+2)(ny+2) z-lines of 3·(nz+2) B-spline coefficients are
+    spread over the rows in order (row j // n_l holds line j), so every rod has its own pose but
+    the grid is stored once.
     """
 
     B = magnet_B
@@ -501,16 +506,17 @@ class MagnetField(_FieldBase):
         self.origin = origin
         self.samples = self._sample(origin, h, counts)
         coef = self._coefficients(self.samples)
-        flat = coef.reshape(-1)
-        width = -(-flat.size // self.rod_count)
+        lines = coef.reshape(-1, 3 * coef.shape[2])  # z-lines of 3·(nz + 2) values
+        per_row = -(-lines.shape[0] // self.rod_count)
+        width = per_row * lines.shape[1]
         self.width = width
-        chunk = np.zeros(self.rod_count * width)
-        chunk[: flat.size] = flat
+        chunk = np.zeros((self.rod_count * per_row, lines.shape[1]))
+        chunk[: lines.shape[0]] = lines
         self.moment_local = np.array([0.0, 0.0, equivalent_moment(magnet)])
         self.params = wp.zeros((self.rod_count, _GRID_HEADER + width), dtype=f64, device=device)
         self.params[:, _GRID_HEADER:].assign(chunk.reshape(self.rod_count, width))
         self._static = np.concatenate([origin, 1.0 / h, counts.astype(float), box[:, 0], box[:, 1],
-                                       self.moment_local, [float(width), 64.0]])
+                                       self.moment_local, [float(per_row), 16.0]])
         self._position = np.zeros((self.rod_count, 3))
         self._rotation = np.tile(np.eye(3), (self.rod_count, 1, 1))
         self.set(position=position, rotation=rotation, axis=axis)
@@ -758,6 +764,204 @@ class RotatingUniformField:
         self.field.set(self.vector(angle))
 
 
+# -- torque-only model in a non-uniform field --------------------------------------------------------
+@wp.func
+def frozen_gradient(q: vec7, t_old: vec3, a1_old: vec3, mag: vec3, vol: f64, b: vec3):
+    """Energy −V m(q)·b and its gradient over [x_a, θ, x_b] for a field value ``b`` held fixed."""
+    xa = vec3(q[0], q[1], q[2])
+    xb = vec3(q[4], q[5], q[6])
+    e = xb - xa
+    l = wp.length(e)
+    t = e / l
+    r1 = orthonormalize(parallel_transport(t_old, t, a1_old), t)
+    r2 = wp.cross(t, r1)
+    m1 = material_d1(r1, r2, q[3])
+    m2 = material_d2(r1, r2, q[3])
+    perp = m1 * mag[0] + m2 * mag[1]
+    en = -vol * wp.dot(perp + t * mag[2], b)
+    tb = wp.dot(t, b)
+    g_e = (mag[2] * (b - t * tb) - perp * tb) * (-vol / l)
+    g = vec7()
+    for k in range(3):
+        g[k] = -g_e[k]
+        g[4 + k] = g_e[k]
+    g[3] = -vol * (mag[0] * wp.dot(m2, b) - mag[1] * wp.dot(m1, b))
+    return en, g
+
+
+@wp.func
+def gather_edge(e: int, rod: int, x: wp.array(dtype=vec3), theta: wp.array(dtype=f64)):
+    a = e + rod
+    xa = x[a]
+    xb = x[a + 1]
+    return vec7(xa[0], xa[1], xa[2], theta[e], xb[0], xb[1], xb[2])
+
+
+@wp.kernel
+def frozen_eval_kernel(
+    x: wp.array(dtype=vec3),
+    theta: wp.array(dtype=f64),
+    tangent: wp.array(dtype=vec3),
+    ref_d1: wp.array(dtype=vec3),
+    edge_rod: wp.array(dtype=wp.int32),
+    node_dof: wp.array(dtype=wp.int32),
+    magnetization: wp.array(dtype=vec3),
+    volume: wp.array(dtype=f64),
+    rest_length: wp.array(dtype=f64),
+    b_edge: wp.array(dtype=vec3),
+    active: wp.array(dtype=wp.int32),
+    hessian: int,
+    # outputs
+    grad: wp.array(dtype=f64),
+    band: wp.array2d(dtype=f64),
+    energy: wp.array(dtype=f64),
+    energy_abs: wp.array(dtype=f64),
+):
+    e = wp.tid()
+    rod = edge_rod[e]
+    if active[rod] == 0:
+        return
+    mag = magnetization[e]
+    if wp.length_sq(mag) == f64(0.0):
+        return
+    q = gather_edge(e, rod, x, theta)
+    t_old = tangent[e]
+    a1_old = ref_d1[e]
+    vol = volume[e]
+    b = b_edge[e]
+    en, g = frozen_gradient(q, t_old, a1_old, mag, vol, b)
+    wp.atomic_add(energy, rod, en)
+    wp.atomic_add(energy_abs, rod, wp.abs(en))
+    base = node_dof[e + rod]
+    for k in range(7):
+        wp.atomic_add(grad, base + k, g[k])
+    if hessian != 0:
+        h = mat77()
+        lx = rest_length[e]
+        for k in range(7):
+            step = FROZEN_FD_STEP
+            if k != 3:
+                step = FROZEN_FD_STEP * lx
+            qp = q
+            qp[k] = q[k] + step
+            ep, gp = frozen_gradient(qp, t_old, a1_old, mag, vol, b)
+            qm = q
+            qm[k] = q[k] - step
+            em, gm = frozen_gradient(qm, t_old, a1_old, mag, vol, b)
+            for i in range(7):
+                h[i, k] = (gp[i] - gm[i]) / (f64(2.0) * step)
+        for i in range(7):
+            for j in range(i + 1):
+                add_band(band, base + i, base + j, f64(0.5) * (h[i, j] + h[j, i]))
+
+
+@wp.kernel
+def frozen_energy_kernel(
+    x: wp.array(dtype=vec3),
+    theta: wp.array(dtype=f64),
+    tangent: wp.array(dtype=vec3),
+    ref_d1: wp.array(dtype=vec3),
+    edge_rod: wp.array(dtype=wp.int32),
+    magnetization: wp.array(dtype=vec3),
+    volume: wp.array(dtype=f64),
+    b_edge: wp.array(dtype=vec3),
+    active: wp.array(dtype=wp.int32),
+    # outputs
+    energy: wp.array(dtype=f64),
+    energy_abs: wp.array(dtype=f64),
+):
+    e = wp.tid()
+    rod = edge_rod[e]
+    if active[rod] == 0:
+        return
+    mag = magnetization[e]
+    if wp.length_sq(mag) == f64(0.0):
+        return
+    q = gather_edge(e, rod, x, theta)
+    en, g = frozen_gradient(q, tangent[e], ref_d1[e], mag, volume[e], b_edge[e])
+    wp.atomic_add(energy, rod, en)
+    wp.atomic_add(energy_abs, rod, wp.abs(en))
+
+
+_SAMPLE_KERNELS: dict = {}
+
+
+def _sample_kernel(field_type):
+    if field_type in _SAMPLE_KERNELS:
+        return _SAMPLE_KERNELS[field_type]
+    b_func = field_type.B
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def sample_midpoints(x: wp.array(dtype=vec3), edge_rod: wp.array(dtype=wp.int32),
+                         params: wp.array2d(dtype=f64),
+                         # outputs
+                         b_edge: wp.array(dtype=vec3)):
+        e = wp.tid()
+        rod = edge_rod[e]
+        b_edge[e] = b_func(params, rod, (x[e + rod] + x[e + rod + 1]) * f64(0.5))
+
+    _SAMPLE_KERNELS[field_type] = sample_midpoints
+    return sample_midpoints
+
+
+class MagneticTorqueTerm:
+    """Torque-only magnetic model (no body force) for any field, uniform or not.
+
+    With the force dropped, −∂U/∂q is no longer the gradient of U = −Σ V m·B(x̄): the torque-only
+    model is not conservative, and an energy-based solver cannot accept its steps
+    (``MagneticTerm(gradient_force=False)`` stalls in a non-uniform field). This term freezes the
+    field: :meth:`evaluate` samples B_j = B(x̄_j) at the current edge midpoints and then works
+    with E = −Σ_j V_j m_j(q)·B_j, whose gradient is exactly the torque-only generalised force at
+    that state; :meth:`energy` (trial states, line searches) uses the same frozen B_j. Each
+    pseudo-time step thus refreshes the field (a lagged-field / Picard iteration inside the
+    Newton loop), and at convergence B_j = B(x̄_j): the torque-only equilibrium. Convergence is
+    linear rather than quadratic where the neglected ∂B/∂x couples strongly.
+
+    Keeps one per-edge buffer, allocated on first use (the solver's first, uncaptured step), so
+    the step stays capturable.
+    """
+
+    name = "magnetic"
+
+    def __init__(self) -> None:
+        self.b_edge = None
+
+    def _buffer(self, model):
+        if self.b_edge is None or self.b_edge.shape[0] != model.edge_count:
+            self.b_edge = wp.zeros(model.edge_count, dtype=vec3, device=model.device)
+        return self.b_edge
+
+    def evaluate(self, model, state, control, out, active, hessian=True):
+        field = control.field
+        if field is None:
+            return
+        b = self._buffer(model)
+        wp.launch(_sample_kernel(type(field)), dim=model.edge_count, inputs=[state.x, model.edge_rod, field.params],
+                  outputs=[b], device=model.device)
+        wp.launch(frozen_eval_kernel, dim=model.edge_count,
+                  inputs=[state.x, state.theta, state.tangent, state.ref_d1, model.edge_rod, model.node_dof,
+                          model.magnetization, model.volume, model.rest_length, b, active, int(hessian)],
+                  outputs=[out.grad, out.band, out.energy, out.energy_abs], device=model.device)
+
+    def energy(self, model, state, control, energy, energy_abs, active):
+        field = control.field
+        if field is None:
+            return
+        b = self._buffer(model)
+        wp.launch(frozen_energy_kernel, dim=model.edge_count,
+                  inputs=[state.x, state.theta, state.tangent, state.ref_d1, model.edge_rod, model.magnetization,
+                          model.volume, b, active],
+                  outputs=[energy, energy_abs], device=model.device)
+
+
+def torque_only_terms(model, control=None) -> list:
+    """:func:`warp_rods.terms.default_terms` with the magnetic term replaced by :class:`MagneticTorqueTerm`."""
+    from .terms import default_terms
+    from .terms.magnetic import MagneticTerm
+
+    return [MagneticTorqueTerm() if isinstance(t, MagneticTerm) else t for t in default_terms(model, control)]
+
+
 # -- evaluation and validation helpers (host side) --------------------------------------------------
 _EVAL_KERNELS: dict = {}
 
@@ -862,4 +1066,6 @@ __all__ = [
     "finite_difference_gradient",
     "check_clearance",
     "sum_field_type",
+    "MagneticTorqueTerm",
+    "torque_only_terms",
 ]
