@@ -1022,6 +1022,20 @@ def finite_difference_gradient(b_func, points, step: float) -> np.ndarray:
     return g
 
 
+def check_magnet_clearance(magnet, position, rotation, center, reach: float) -> None:
+    """Raise ``ValueError`` if ``magnet`` (its bounding box) at ``position`` [m] with ``rotation``
+    (local → world) comes within ``reach`` [m] of world point ``center``."""
+    c = check_vector("rod base", center)
+    reach = check_positive("rod reach", reach, "m")
+    p = check_vector("magnet position", position)
+    local = np.asarray(rotation, float).T @ (c - p)
+    half = magnet.half_extent
+    gap = float(np.linalg.norm(np.maximum(np.abs(local) - half, 0.0)))
+    if gap <= reach:
+        raise ValueError(f"magnet at {p.tolist()} m (half sizes {half.tolist()} m) comes within {gap:.4g} m of the "
+                         f"rod base, inside the rod's reach {reach:.4g} m: it must be farther than that")
+
+
 def check_clearance(field, center, reach: float) -> None:
     """Raise ``ValueError`` if a magnet (or a dipole's singular point) lies within ``reach`` [m] of
     world point ``center`` — e.g. the sphere a rod clamped at ``center`` of length ``reach`` sweeps."""
@@ -1035,15 +1049,9 @@ def check_clearance(field, center, reach: float) -> None:
                 if dist <= reach:
                     raise ValueError(f"magnet position {f._position[rod].tolist()} m is {dist:.4g} m from the rod "
                                      f"base, inside the rod's reach {reach:.4g} m (the dipole field is singular "
-                                     "there): it must be farther than the rod length")
+                                     "there): it must be farther than that")
             elif isinstance(f, MagnetField):
-                local = f._rotation[rod].T @ (c - f._position[rod])
-                half = f.magnet.half_extent
-                gap = float(np.linalg.norm(np.maximum(np.abs(local) - half, 0.0)))
-                if gap <= reach:
-                    raise ValueError(f"magnet at {f._position[rod].tolist()} m (half sizes {half.tolist()} m) "
-                                     f"comes within {gap:.4g} m of the rod base, inside the rod's reach "
-                                     f"{reach:.4g} m: move it farther away")
+                check_magnet_clearance(f.magnet, f._position[rod], f._rotation[rod], c, reach)
 
 
 __all__ = [
@@ -1065,6 +1073,7 @@ __all__ = [
     "magpylib_B",
     "finite_difference_gradient",
     "check_clearance",
+    "check_magnet_clearance",
     "sum_field_type",
     "MagneticTorqueTerm",
     "torque_only_terms",
