@@ -33,11 +33,10 @@ import numpy as np
 
 from scenes.common import add_rod_arguments, create_parser, plot_path, print_table, run_scene, spec_from_args, write_json
 
-#: A step is a snap-through when the tip angle jumps by more than this many field steps (and
-#: more than SNAP_MIN_DEG), or when the solver had to leave a saddle (the previous branch ended
-#: in an unstable equilibrium).
-SNAP_STEPS = 4.0
-SNAP_MIN_DEG = 10.0
+#: A step is a snap-through when the tip angle departs from following the field, |Δψ − Δφ|, by
+#: more than one field step and more than SNAP_MIN_DEG, or when the solver had to leave a saddle
+#: (the previous branch ended in an unstable equilibrium).
+SNAP_MIN_DEG = 30.0
 
 
 def build_parser():
@@ -112,7 +111,8 @@ def run_case(name, spec, model, solver, rotating, angles_fwd, angles_bwd, quiet)
         snaps = []
         for a, b in zip(rows[:-1], rows[1:]):
             jump = b["tip_angle_deg"] - a["tip_angle_deg"]
-            if abs(jump) > max(SNAP_STEPS * step_deg, SNAP_MIN_DEG) or b["escapes"] > 0:
+            lag = jump - (b["field_angle_deg"] - a["field_angle_deg"])
+            if abs(lag) > max(step_deg, SNAP_MIN_DEG) or b["escapes"] > 0:
                 snaps.append({"field_angle_from_deg": a["field_angle_deg"], "field_angle_to_deg": b["field_angle_deg"],
                               "tip_angle_jump_deg": jump, "left_saddle": b["escapes"] > 0})
         out[sweep] = {"steps": rows, "snaps": snaps,

@@ -295,3 +295,67 @@ def test_clearance_check_refuses_rods_reaching_the_magnet():
         mg.check_clearance(field, [0, 0, 0], L)
     field.set(position=[L, -0.08, 0.0])
     mg.check_clearance(field, [0, 0, 0], L)
+
+
+# -- command line --------------------------------------------------------------------------------
+def _magnet_args(argv):
+    from scenes.common import add_rod_arguments, create_parser
+    from scenes.magnet_cli import add_magnet_arguments
+
+    parser = create_parser("test")
+    add_rod_arguments(parser)
+    add_magnet_arguments(parser)
+    return parser.parse_args(argv)
+
+
+def test_magnet_cli_builds_the_described_field():
+    """--magnet-* flags give None (no flags), a DipoleField or a gridded cylinder/cuboid posed as
+    asked (B matches magpylib at the rest tip to the interpolation bound); --torque-only selects
+    the lagged torque-only term."""
+    from scenes.magnet_cli import magnet_field_from_args, magnet_terms
+
+    assert magnet_field_from_args(_magnet_args([])) is None
+    dip = magnet_field_from_args(_magnet_args(["--magnet-position", "0.0246", "-0.08", "0",
+                                               "--magnet-moment", "0", "-113", "0"]))
+    assert isinstance(dip, mg.DipoleField)
+    np.testing.assert_allclose(dip.moment[0], [0.0, -113.0, 0.0])
+    for extra in (["--magnet-size", "0.05", "0.05"], ["--magnet-shape", "cuboid", "--magnet-size", "0.04", "0.04", "0.03"]):
+        args = _magnet_args(["--magnet-position", "0.0246", "-0.08", "0", "--magnet-remanence", "1.45",
+                             "--magnet-axis", "0", "-1", "0", "--torque-only"] + extra)
+        field = magnet_field_from_args(args)
+        assert isinstance(field, mg.MagnetField)
+        np.testing.assert_allclose(field.rotation[0][:, 2], [0.0, -1.0, 0.0], atol=1e-15)
+        tip = np.array([[0.0246, 0.0, 0.0]])
+        b, _ = mg.field_at(field, tip, gradient=False)
+        r = 0.08
+        ref = field.magpylib().getB(tip).reshape(1, 3)
+        assert rel_err(b, ref)[0] < B_ERR_CONST * (field.spacing[0] / r) ** 4
+    model = wr.RodBuilder()
+    model.add_rod(length=0.0246, segments=4, section=wr.CircularSection(4e-4), youngs_modulus=9e5,
+                  magnetization=(0, 0, 1e5))
+    model = model.finalize()
+    terms = magnet_terms(model, model.control(field), args)
+    assert any(isinstance(t, mg.MagneticTorqueTerm) for t in terms)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--magnet-position", "0.1", "0", "0", "--magnet-moment", "0", "0", "0"], "nonzero"),
+    (["--magnet-moment", "0", "1", "0"], "required"),
+    (["--magnet-position", "0.1", "0", "0"], "needs --magnet-moment"),
+    (["--magnet-position", "0.1", "0", "0", "--magnet-remanence", "-1", "--magnet-size", "0.05", "0.05"], "> 0 T"),
+    (["--magnet-position", "0.1", "0", "0", "--magnet-remanence", "1.4", "--magnet-size", "0.05"], "diameter height"),
+    (["--magnet-position", "0.1", "0", "0", "--magnet-remanence", "1.4", "--magnet-size", "0.05", "0"], "> 0 m"),
+    (["--magnet-position", "0.1", "0", "0", "--magnet-remanence", "1.4", "--magnet-shape", "cuboid",
+      "--magnet-size", "0.05", "0.05"], "a b c"),
+    (["--magnet-position", "0.02", "0", "0", "--magnet-moment", "0", "1", "0"], "reach"),
+    (["--magnet-position", "0.0246", "-0.04", "0", "--magnet-remanence", "1.4", "--magnet-size", "0.05", "0.05"],
+     "reach"),
+    (["--magnet-position", "0.1", "0", "0", "--magnet-moment", "0", "1", "0", "--magnet-axis", "1", "0", "0"],
+     "finite magnets"),
+])
+def test_magnet_cli_rejects_bad_input(argv, message):
+    """Each bad input raises ValueError naming the parameter and the valid range (the scenes turn it into exit code 2)."""
+    from scenes.magnet_cli import magnet_field_from_args
+
+    with pytest.raises(ValueError, match=message):
+        magnet_field_from_args(_magnet_args(argv))

@@ -287,3 +287,37 @@ def test_lagged_torque_only_term_is_the_torque_only_model():
     positions = np.ones(model.dof_count, bool)
     positions[model.edge_dof.numpy()] = False
     assert np.abs(g_end[free & positions]).max() <= 1e-8 * force_scale * 1.0001
+
+
+def test_magnet_deflection_scene_quantifies_the_body_force(tmp_path):
+    """scenes.magnet_deflection (coarse: N = 16, two distances, dipole field): every relaxation
+    converges, and in the attracting pose the body force adds deflection toward the magnet at
+    both distances (Sec. 4.3), more at the nearer one (the force grows as r⁻⁴, the torque as r⁻³)."""
+    import json
+
+    from scenes.magnet_deflection import main
+
+    out = tmp_path / "md.json"
+    assert main(["--segments", "16", "--distances", "0.08", "0.15", "--field-model", "dipole", "--quiet",
+                 "--json", str(out)]) == 0
+    rows = json.loads(out.read_text())["results"]
+    gain = [r["full"]["tip_toward_magnet_over_L"] - r["torque_only"]["tip_toward_magnet_over_L"] for r in rows]
+    assert all(r["full"]["converged"] and r["torque_only"]["converged"] for r in rows)
+    assert gain[0] > gain[1] > 0.0
+
+
+def test_rotating_field_scene_snaps_past_180_degrees(tmp_path):
+    """scenes.rotating_field (coarse: N = 12, 30° steps, planar): converged everywhere; the forward
+    sweep follows the closed-form branch up to 180° (error ≤ 0.5°: N = 12 discretisation,
+    O(h²) ≈ 0.1°) and snaps through on the first step past 180° (circular rod: the branch is a
+    saddle there, see the scene's docstring), the backward sweep on the first step below."""
+    import json
+
+    from scenes.rotating_field import main
+
+    out = tmp_path / "rf.json"
+    assert main(["--segments", "12", "--step-deg", "30", "--case", "planar", "--quiet", "--json", str(out)]) == 0
+    case = json.loads(out.read_text())["cases"]["planar"]
+    assert case["analytic"]["max_error_deg"] < 0.5
+    assert [s["field_angle_from_deg"] for s in case["forward"]["snaps"]] == [180.0]
+    assert [s["field_angle_from_deg"] for s in case["backward"]["snaps"]] == [180.0]
