@@ -324,9 +324,6 @@ class Model:
             mass[ns : ns + n] += 0.5 * m_edge
             mass[ns + 1 : ns + n + 1] += 0.5 * m_edge
             inertia[es : es + n] = ipl[es : es + n] * le
-        if seg.min() == 1:
-            pass  # a one-edge rod has only its clamp node (if any) and an end node
-
         fixed = np.zeros(self.dof_count, dtype=np.int32)
         for r, spec in enumerate(rods):
             pins = set(spec.pinned)
