@@ -3,10 +3,14 @@ closed-form hard-magnetic elastica when the case is planar.
 
     python -m scenes.cantilever --phi-deg 135 --load 10 --json out/cantilever.json --plot out/cantilever.png
     python -m scenes.cantilever --field-dir 0 1 1 --field-mt 20 --magnetization-dir 0 1 0
+    python -m scenes.cantilever --magnet-position 0.02 0.06 0 --magnet-remanence 1.45 --magnet-size 0.05 0.05 \
+        --magnet-axis 0 -1 0            # a cylindrical N52 magnet (add --torque-only to drop the body force)
 
 The rod is clamped at the origin along +x with d1 = +y, d2 = +z at the base. The field is set
 by its direction (``--phi-deg`` in the xy-plane, or ``--field-dir``) and its strength (the
-dimensionless load Λ = M|B|A L²/(E I) with ``--load``, or ``--field-mt`` in mT).
+dimensionless load Λ = M|B|A L²/(E I) with ``--load``, or ``--field-mt`` in mT) — or by a
+permanent magnet (``--magnet-*`` flags, see scenes/magnet_cli.py), whose field is non-uniform, so
+the body force (∇B)ᵀm acts too unless ``--torque-only``.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ import time
 
 import numpy as np
 
+from scenes.magnet_cli import add_magnet_arguments, describe_magnet, magnet_field_from_args, magnet_terms
 from scenes.common import (
     add_rod_arguments,
     create_parser,
@@ -38,6 +43,7 @@ def build_parser():
     s = f.add_mutually_exclusive_group()
     s.add_argument("--load", type=float, default=None, help="dimensionless load Lambda = M|B|A L^2/(E I)")
     s.add_argument("--field-mt", type=float, default=None, help="field strength |B| [mT]")
+    add_magnet_arguments(p)
     return p
 
 
@@ -128,8 +134,19 @@ def main(argv=None) -> int:
 
     t0 = time.perf_counter()
     model = cantilever_model(spec, device=device)
-    control = model.control(wr.UniformField(b_vec, model.rod_count, device))
-    solver = wr.SolverImplicit(model, tolerance=args.tolerance, max_iterations=args.max_iterations)
+    magnet = magnet_field_from_args(args, model.rod_count, device)
+    if magnet is not None:
+        if args.phi_deg is not None or args.field_dir is not None or args.load is not None or args.field_mt is not None:
+            raise ValueError("give either a uniform field (--phi-deg/--field-dir, --load/--field-mt) or a magnet "
+                             "(--magnet-*), not both")
+        control = model.control(magnet)
+        terms = magnet_terms(model, control, args)
+    else:
+        if args.torque_only:
+            raise ValueError("--torque-only applies to a magnet (--magnet-*); a uniform field has no body force")
+        control = model.control(wr.UniformField(b_vec, model.rod_count, device))
+        terms = None
+    solver = wr.SolverImplicit(model, terms, tolerance=args.tolerance, max_iterations=args.max_iterations)
     solver.relax(model.state(), control, max_iterations=1)  # builds (or loads) every kernel
     build_time = time.perf_counter() - t0
 
@@ -139,7 +156,16 @@ def main(argv=None) -> int:
     line = analysis.centerline(model, state) / L
     tip = line[-1]
     angle = analysis.tip_angle(model, state, control)
-    ref, err = analytic_comparison(spec, b_vec, load, angle, tip, line)
+    if magnet is None:
+        ref, err = analytic_comparison(spec, b_vec, load, angle, tip, line)
+    else:
+        from warp_rods.magnets import field_at
+
+        ref = err = None
+        b_tip, g_tip = field_at(magnet, analysis.tip_position(model, state)[None, :])
+        b_vec = np.asarray(b_tip[0])
+        b_mag = float(np.linalg.norm(b_vec))
+        load = spec.load_for_field(b_mag)
     out = {
         "load": load,
         "field_T": b_vec.tolist(),
@@ -158,9 +184,14 @@ def main(argv=None) -> int:
         "segments": spec.segments,
         "max_axial_strain": analysis.max_axial_strain(model, state),
         "stiffness_ratio": float(model.rod_stiffness_ratio_np[0]),
-        "base_reaction": analysis.base_reaction(model, state, control),
+        "base_reaction": analysis.base_reaction(model, state, control, solver.terms),
         "device": device,
     }
+    if magnet is not None:
+        out["magnet"] = describe_magnet(args, magnet)
+        out["field_at_tip_T"] = b_vec.tolist()
+        out["field_gradient_at_tip_T_per_m"] = np.asarray(g_tip[0]).tolist()
+        out["load"] = load  # Λ of the field at the tip
     if ref is not None:
         out["analytic"] = ref
         out["error"] = err

@@ -73,3 +73,26 @@ def test_cli_bad_input_is_one_line_error(args, name):
     lines = [l for l in proc.stderr.splitlines() if l.startswith("error:")]
     assert len(lines) == 1 and name in lines[0]
     assert "Traceback" not in proc.stderr
+
+
+def test_cantilever_with_a_magnet_keeps_the_keys(tmp_path):
+    """A finite N52 magnet (field sampled from magpylib): the same JSON keys as the uniform case
+    plus the magnet, the field at the tip, and a non-zero base reaction force (the body force);
+    --torque-only drops that force, so the net reaction force is zero to round-off."""
+    out = tmp_path / "m.json"
+    common = ["--segments", "30", "--magnet-position", "0.02", "0.06", "0", "--magnet-remanence", "1.45",
+              "--magnet-size", "0.05", "0.05", "--magnet-axis", "0", "-1", "0", "--quiet"]
+    assert cantilever.main([*common, "--json", str(out)]) == 0
+    d = json.loads(out.read_text())
+    for key in ("load", "tip_angle_deg", "tip_position_over_L", "tip_frame", "centerline_over_L", "converged",
+                "residual", "iterations", "solve_time_s", "build_time_s", "base_reaction", "magnet",
+                "field_at_tip_T", "field_gradient_at_tip_T_per_m"):
+        assert key in d, key
+    assert d["converged"] and "analytic" not in d
+    f = d["base_reaction"]["force"]
+    assert math.hypot(*f) > 1e-4  # N: the pull of the magnet on the rod
+    out2 = tmp_path / "t.json"
+    assert cantilever.main([*common, "--torque-only", "--json", str(out2)]) == 0
+    d2 = json.loads(out2.read_text())
+    assert d2["converged"]
+    assert math.hypot(*d2["base_reaction"]["force"]) < 1e-9 * math.hypot(*f) + 1e-15
