@@ -86,11 +86,12 @@ def test_dipole_core_returns_zero_and_set_is_in_place():
 
 
 def test_cylinder_far_field_is_its_equivalent_dipole_to_octupole_order():
-    """A uniformly magnetised cylinder (Ø D, height H) has no quadrupole; on its axis
-    B(z) = Br/2 [(z+H/2)/√((z+H/2)²+R²) − (z−H/2)/√((z−H/2)²+R²)] = B_dip [1 + (H² − 3R²)/(2z²) + O(z⁻⁴)],
-    B_dip = μ0 m/(2π z³), m = Br V/μ0. At 10 and 20 diameters the measured error must equal the
-    octupole term to 3 % (the O(z⁻⁴) remainder is (R/z)² ≈ 0.06 % of it), and off axis the worst
-    error must fall by 4 (±25 %) when the distance doubles."""
+    """A uniformly magnetised cylinder (Ø D = 2R, height H) has no quadrupole; on its axis
+    B(z) = Br/2 [(z+H/2)/√((z+H/2)²+R²) − (z−H/2)/√((z−H/2)²+R²)]
+         = B_dip [1 + (H² − 3R²)/(2z²) + O(z⁻⁴)],   B_dip = μ0 m/(2π z³), m = Br V/μ0.
+    At 10 and 20 diameters the measured error must equal this octupole term to 3 % (the O(z⁻⁴)
+    remainder, measured: 1.3 % of it at 10 D, 0.3 % at 20 D), and off axis the worst error must
+    fall by 4 (±25 %) when the distance doubles."""
     cyl = mg.Cylinder(diameter=0.01, height=0.01, remanence=1.2)
     src = cyl.magpylib()
     dip = mg.DipoleField([0.0, 0.0, mg.equivalent_moment(cyl)], [0.0, 0.0, 0.0])

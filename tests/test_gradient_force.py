@@ -321,3 +321,37 @@ def test_rotating_field_scene_snaps_past_180_degrees(tmp_path):
     assert case["analytic"]["max_error_deg"] < 0.5
     assert [s["field_angle_from_deg"] for s in case["forward"]["snaps"]] == [180.0]
     assert [s["field_angle_from_deg"] for s in case["backward"]["snaps"]] == [180.0]
+
+
+def test_free_rod_first_explicit_step_accelerates_at_net_force_over_mass():
+    """One step of the explicit solver from rest (SolverExplicit: FIRE; its first step from v = 0
+    is plain symplectic Euler, v₁ = Δt f/m, x₁ = x₀ + Δt v₁) moves the centre of mass of a free
+    magnetised rod by Δt² F_net/m_total, F_net the assembled net force, i.e. the initial
+    acceleration is F_net/m_total. Exact up to the round-off of x + Δx: 10 ε L/Δt² in m/s²
+    (Δx ~ 1e-12 m against positions ~ L)."""
+    solvers = pytest.importorskip("warp_rods.solvers")
+    if not hasattr(solvers, "SolverExplicit"):
+        pytest.skip("no explicit solver")
+    p = np.array([0.03, -0.05, 0.01])
+    dip = mg.DipoleField(MAGNET_MOMENT, p)
+    model = free_rod(20, [0.0, 0.0, 0.0], [1.0, 0.2, -0.1])
+    state = model.state()
+    control = model.control(dip)
+    _, g, _ = checks.evaluate(model, state, control, hessian=False)
+    f_net = -np.array([g[d : d + 3] for d in model.node_dof.numpy()]).sum(axis=0)
+    mass = model.node_mass.numpy()
+    solver = solvers.SolverExplicit(model, use_graph=False)
+    # the state relax() sets up before its first step (solvers/explicit.py), then a single step
+    solver.vel.zero_()
+    solver.status.zero_()
+    solver.active.fill_(1)
+    solver.positive_steps.zero_()
+    solver.alpha.fill_(0.1)
+    solver.dt.assign(0.1 * solver.dt_max_np)
+    x0 = state.x.numpy().copy()
+    solver.step(state, control)
+    dt = float(solver.dt.numpy()[0])  # the step used (FIRE halves it on the first, power-free step)
+    dx_cm = (mass[:, None] * (state.x.numpy() - x0)).sum(axis=0) / mass.sum()
+    round_off = 10 * np.finfo(float).eps * LENGTH / dt**2
+    np.testing.assert_allclose(dx_cm / dt**2, f_net / mass.sum(), rtol=1e-12, atol=round_off)
+    assert np.linalg.norm(f_net / mass.sum()) > 1e4 * round_off  # the check is sharp

@@ -290,7 +290,8 @@ def _check_rotation(name: str, r: np.ndarray) -> None:
 
 @wp.func
 def bspline_weights(t: f64):
-    """Uniform cubic B-spline weights of the 4 coefficients around a point at fraction ``t`` of its cell, and their t-derivatives."""
+    """Uniform cubic B-spline weights of the 4 coefficients around a point at fraction ``t`` of
+    its cell, and their derivatives with respect to t."""
     s = f64(1.0) - t
     t2 = t * t
     t3 = t2 * t
