@@ -43,25 +43,10 @@ LOAD_REF = 10.0  # dimensionless load Λ of the reference cells
 LENGTH_STIFF = 0.1  # m: rod length of the stiffness-ratio sweep (radius varied)
 TOL = 1e-8  # requested residual tolerance (the solvers' default)
 
-# Known core issues: cells that fail for a reason outside this file (see the report / proposed patch).
-# tests/test_stability_matrix.py marks these cells xfail(strict=True), so they flip when fixed.
-_FLOOR_ISSUE = ("round-off floor 100·ε·max(N², ratio·√N) is below the bending noise ≈ 0.9·ε·N³ reached "
-                "for N ≳ 110 when ratio < N²: the solver cannot reach its own tolerance and ends NOT_CONVERGED "
-                "(patch: floor = 10·ε·max(N³, ratio·N))")
-_ABSOLUTE_ISSUE = ("the residual test is absolute (1e-8 E·I/L²), and at Λ ≲ 1e-6 the load itself is that small: "
-                   "the solver stops after a few damped steps (or at once) with the shape far from equilibrium "
-                   "(patch: keep the Newton correction the stability probe already computes)")
-KNOWN_ISSUES: dict[str, str] = {
-    "N=500": _FLOOR_ISSUE,
-    "N=1000": _FLOOR_ISSUE,
-    "N=2000": _FLOOR_ISSUE,
-    "Λ=1e-08": _ABSOLUTE_ISSUE,
-    "Λ=1e-06": _ABSOLUTE_ISSUE,
-    "twist β=180° Λt=2.6": ("the escape step is sized by the largest *position* component of the negative-"
-                            "curvature direction; a pure twist mode has none, so the step is ~1e297 rad, every "
-                            "halving is rejected and the saddle is reported CONVERGED (patch: size the escape by "
-                            "positions / (0.05 L) and twists / 0.05 rad)"),
-}
+# Cells that fail for a reason in the core, each with the reason; tests/test_stability_matrix.py
+# marks them xfail(strict=True) so they flip when fixed. The matrix found six (the round-off floor
+# at N ≥ 500, tiny loads stopping early, twist saddles reported stable); all fixed in the solver.
+KNOWN_ISSUES: dict[str, str] = {}
 
 
 # --------------------------------------------------------------------------------------------- cases

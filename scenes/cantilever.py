@@ -120,8 +120,7 @@ def main(argv=None) -> int:
     from warp_rods.presets import cantilever_model
     from warp_rods.validation import check_device, check_finite, check_nonnegative
 
-    device = check_device(args.device)
-    spec = spec_from_args(args)
+    spec = spec_from_args(args)  # rod and field flags first: bad input never initialises Warp
     direction = field_direction(args)
     if args.field_mt is not None:
         check_finite("field_mt", args.field_mt)
@@ -131,6 +130,7 @@ def main(argv=None) -> int:
         load = check_nonnegative("load", 10.0 if args.load is None else args.load)
         b_mag = spec.field_for_load(load)
     b_vec = direction * b_mag
+    device = check_device(args.device)
 
     t0 = time.perf_counter()
     model = cantilever_model(spec, device=device)

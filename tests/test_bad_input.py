@@ -112,9 +112,6 @@ def test_bad_input_raises_value_error_naming_it(call, needles, no_kernels):
     assert not missing, f"message {msg!r} lacks {missing}"
 
 
-@pytest.mark.xfail(strict=True, reason="RodBuilder.finalize checks for an empty builder before the device: "
-                   "the message says 'RodBuilder has no rods' and never names the bad device (patch: call "
-                   "check_device first in finalize)")
 def test_unknown_device_on_empty_builder_names_the_device(no_kernels):
     with pytest.raises(ValueError, match=r"device must be one of .*'cuda:7'"):
         wr.RodBuilder().finalize(device="cuda:7")
@@ -125,9 +122,6 @@ def test_unknown_device_on_empty_builder_still_raises_value_error(no_kernels):
         wr.RodBuilder().finalize(device="cuda:7")
 
 
-@pytest.mark.xfail(strict=True, reason="fields.direction takes np.linalg.norm of the raw vector: the square "
-                   "under/overflows, so (1e-200, 1e-200, 0) is rejected as 'zero length' and (1e200, 1e200, 0) "
-                   "as 'length inf' (patch: divide by max|v| before normalising)")
 @pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
 @pytest.mark.parametrize("v", [(1e-200, 1e-200, 0.0), (1e200, 1e200, 0.0)], ids=["tiny", "huge"])
 def test_direction_of_tiny_or_huge_vector_is_valid(v):
@@ -181,10 +175,6 @@ def test_cli_bad_flag_exits_2_with_one_error_line(args, needles):
     assert all(line.startswith("Warp CUDA warning") for line in others), others
 
 
-@pytest.mark.xfail(condition=_NOISY_INIT, strict=True,
-                   reason="scenes/cantilever.py calls check_device (wp.init(), which prints Warp's CUDA-driver "
-                   "warning on this machine) before validating the rod flags, so stderr has two lines "
-                   "(patch: validate spec, direction and load first, then check_device)")
 @pytest.mark.parametrize("args, needles", CLI_CASES)
 def test_cli_bad_flag_stderr_is_exactly_the_error_line(args, needles):
     """Bad rod/field flags are rejected before Warp is even initialised: stderr is the one error line."""

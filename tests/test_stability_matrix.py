@@ -67,15 +67,14 @@ def test_quick_subset_covers_every_group():
     "segments, ratio",
     [
         pytest.param(100, 1e8, id="N100-ratio1e8"),
-        pytest.param(500, 1e4, id="N500-ratio1e4",
-                     marks=pytest.mark.xfail(reason=sm.KNOWN_ISSUES["N=500"], strict=True)),
+        pytest.param(500, 1e4, id="N500-ratio1e4"),
     ],
 )
 def test_round_off_floor_sits_above_measured_noise(segments, ratio):
     """The tolerance floor must exceed the residual noise Newton's method actually reaches after
     converging (median over its plateau, tolerance disabled) by at least 2×, or a rod converges only
     by luck. Reference: the noise scales as ε·N³ (bending) and ε·ratio·N (stretching), coefficients
-    0.3-0.95 measured by bench/stability_matrix.py; the solver's floor uses N² and ratio·√N."""
+    0.3-0.95 measured by bench/stability_matrix.py; the solver's floor is 10·ε·max(N³, ratio·N)."""
     f = sm.measure_floor(segments, ratio)
     assert f["noise_median"] > 0.0
     assert f["solver_floor"] >= 2.0 * f["noise_median"], f

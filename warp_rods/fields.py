@@ -16,7 +16,7 @@ import numpy as np
 import warp as wp
 
 from ._types import f64, mat33, vec3
-from .validation import check_finite, check_positive
+from .validation import check_finite
 
 wp.set_module_options({"enable_backward": False})
 
@@ -74,8 +74,8 @@ def direction(v, name: str = "field_dir") -> np.ndarray:
     if arr.shape != (3,):
         raise ValueError(f"{name} must have 3 components, got {v!r}")
     check_finite(name, arr)
-    norm = float(np.linalg.norm(arr))
-    if norm == 0.0:
+    big = float(np.max(np.abs(arr)))
+    if big == 0.0:
         raise ValueError(f"{name} must have nonzero length, got {v!r}")
-    check_positive(name + " length", norm)
-    return arr / norm
+    arr = arr / big  # largest component 1: the norm can neither overflow nor underflow
+    return arr / float(np.linalg.norm(arr))

@@ -246,9 +246,9 @@ class RodBuilder:
 
     def finalize(self, device: str = "cpu") -> Model:
         """Build the :class:`Model` on ``device`` (e.g. ``"cpu"``, ``"cuda:0"``)."""
+        device = check_device(device)
         if not self._rods:
             raise ValueError("RodBuilder has no rods: call add_rod() first")
-        device = check_device(device)
         return Model(self._rods, self.gravity, device)
 
 

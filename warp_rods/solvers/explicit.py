@@ -178,7 +178,7 @@ class SolverExplicit:
     """
 
     def __init__(self, model, terms=None, *, tolerance: float = 1e-8, max_steps: int = 2_000_000,
-                 safety: float = 0.5, steps_per_check: int = 100, floor_factor: float = 100.0,
+                 safety: float = 0.5, steps_per_check: int = 100, floor_factor: float = 10.0,
                  use_graph: bool = True):
         self.model = model
         self.terms = terms
@@ -207,7 +207,7 @@ class SolverExplicit:
         self.dt_max_np = self._stable_step() * self.safety
         self.dt_max = wp.array(self.dt_max_np, dtype=f64, device=dev)
         seg = model.rod_segments_np.astype(float)
-        floor = floor_factor * EPS * np.maximum(seg**2, model.rod_stiffness_ratio_np * np.sqrt(seg))
+        floor = floor_factor * EPS * np.maximum(seg**3, model.rod_stiffness_ratio_np * seg)
         self.tolerance_effective = np.maximum(self.tolerance, floor)
         self._tol = wp.array(self.tolerance_effective, dtype=f64, device=dev)
         self.use_graph = use_graph

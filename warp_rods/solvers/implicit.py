@@ -195,6 +195,12 @@ def accept_kernel(
     tol_e = f64(64.0 * 2.220446049250313e-16) * energy_abs[rod]
     if m == MODE_PROBE:
         if negative_pivots[rod] == 0:
+            # stable stationary point: keep the Newton correction δ = −H⁻¹g this probe already
+            # computed (its trial state and energy exist), unless it raised the energy beyond
+            # round-off. For tiny loads, whose initial residual is already below the absolute
+            # tolerance, this one step is what makes the shape right.
+            if wp.isfinite(e1) and e1 <= e0 + tol_e:
+                accepted[rod] = 1
             status[rod] = 1  # converged at a stable equilibrium
             return
         # escape along negative curvature: accept any energy decrease, else halve the step
@@ -314,20 +320,24 @@ def escape_scale_kernel(
     scale: wp.array(dtype=f64),
 ):
     """Scale for this iteration's δ: 1 for damped Newton steps; for an escape, a step whose
-    largest displacement is step_scale·0.05·L, signed to go downhill."""
+    largest displacement is step_scale·0.05·L (or twist step_scale·0.05 rad), signed to go downhill."""
     rod = wp.tid()
     scale[rod] = f64(1.0)
     if mode[rod] != MODE_PROBE or negative_pivots[rod] == 0:
         return
     s = rod_dof_start[rod]
     n = 4 * rod_segments[rod] + 3
+    # largest component in units of the escape size: 0.05·L for positions, 0.05 rad for twists
+    # (a pure twist mode has no position component)
     vmax = f64(0.0)
     gd = f64(0.0)
     for j in range(n):
         gd = gd + grad[s + j] * delta[s + j]
         if j % 4 != 3:
-            vmax = wp.max(vmax, wp.abs(delta[s + j]))
-    a = step_scale[rod] * f64(0.05) * rod_length[rod] / wp.max(vmax, f64(1.0e-300))
+            vmax = wp.max(vmax, wp.abs(delta[s + j]) / (f64(0.05) * rod_length[rod]))
+        else:
+            vmax = wp.max(vmax, wp.abs(delta[s + j]) / f64(0.05))
+    a = step_scale[rod] / wp.max(vmax, f64(1.0e-300))
     if gd > f64(0.0):
         a = -a
     scale[rod] = a
@@ -342,7 +352,10 @@ class SolverImplicit:
             to :meth:`relax`).
         tolerance: residual tolerance on the largest generalised force, made dimensionless by
             E·I/L² (forces) and E·I/L (moments). Raised per rod to the round-off floor
-            ``floor_factor·ε·max(N², E·A·L²/(E·I)·N^½)`` when that is larger (reported).
+            ``floor_factor·ε·max(N³, E·A·L²/(E·I)·N)`` when that is larger (reported): positions
+            are stored absolutely, so one ulp of x (≈ ε·L) moves the bending forces by ~ε·N³·E·I/L²
+            and the stretching forces by ~ε·ratio·N·E·I/L² (measured: the noise is 0.3–1× these;
+            the default factor 10 sits 8–32× above it).
         max_iterations: cap on pseudo-time steps; rods still running end NOT_CONVERGED.
         mu0: initial inverse pseudo-time step (dimensionless).
         retraction: use the length-preserving edge update (default True; rods with pinned
@@ -361,7 +374,7 @@ class SolverImplicit:
         max_iterations: int = 500,
         mu0: float = 0.01,
         retraction: bool = True,
-        floor_factor: float = 100.0,
+        floor_factor: float = 10.0,
         use_graph: bool = True,
     ):
         self.model = model
@@ -386,7 +399,7 @@ class SolverImplicit:
         self.negative_pivots, self.most_negative = z(wp.int32), z(wp.int32)
         self.rod_iterations, self.escapes = z(wp.int32), z(wp.int32)
         seg = model.rod_segments_np.astype(float)
-        floor = floor_factor * EPS * np.maximum(seg**2, model.rod_stiffness_ratio_np * np.sqrt(seg))
+        floor = floor_factor * EPS * np.maximum(seg**3, model.rod_stiffness_ratio_np * seg)
         self.tolerance_floor = floor
         self.tolerance_effective = np.maximum(self.tolerance, floor)
         self._tolerance_in = wp.array(self.tolerance_effective, dtype=f64, device=dev)
