@@ -252,9 +252,9 @@ def test_moving_magnet_reuses_the_captured_solver_graph():
 
 
 def test_lagged_torque_only_term_is_the_torque_only_model():
-    """MagneticTorqueTerm (B frozen at the current midpoints) has exactly the gradient of
-    MagneticTerm(gradient_force=False) at the state it was evaluated at (same formulas: 1e-13 of
-    the largest entry), its energy is consistent with that gradient under central differences
+    """MagneticTorqueTerm (B frozen at the current midpoints) has exactly the gradient of the full
+    magnetic term minus its body force −½V(∇B)ᵀm per node, computed here on the host (1e-12 of the
+    largest entry), MagneticTerm(gradient_force=False) delegates to it, its energy is consistent with that gradient under central differences
     (frozen B: 1e-7 as above), and a cantilever relaxes with it to the torque-only equilibrium
     (residual of the core torque-only gradient ≤ the solver tolerance 1e-8 E·I/L², i.e. ≤ 1e-8
     · E·I/L² in force units) — the energy-based solver cannot accept the core torque-only term's
@@ -271,12 +271,26 @@ def test_lagged_torque_only_term_is_the_torque_only_model():
     state = checks.displaced(model, model.state(), control, d)
     elastic = [StretchTerm(), BendTwistTerm()]
     lagged = elastic + [mg.MagneticTorqueTerm()]
-    core = elastic + [MagneticTerm(gradient_force=False)]
+    core = elastic + [MagneticTerm(gradient_force=False)]  # delegates to the lagged term
     _, g_lag, _ = checks.evaluate(model, state, control, lagged, hessian=False)
     _, g_core, _ = checks.evaluate(model, state, control, core, hessian=False)
+    # independent: the full model's gradient minus the body force −½ V (∇B)ᵀm on each edge's nodes
+    _, g_full, _ = checks.evaluate(model, state, control, elastic + [MagneticTerm()], hessian=False)
+    d1, d2, t = analysis.material_frames(model, state)
+    mag = model.magnetization.numpy()
+    m = (mag[:, 0:1] * d1 + mag[:, 1:2] * d2 + mag[:, 2:3] * t) * model.volume.numpy()[:, None]
+    x = state.x.numpy()
+    _, grads = mg.field_at(dip, 0.5 * (x[:-1] + x[1:]))
+    half = -0.5 * np.einsum("eji,ej->ei", grads, m)  # ∂U/∂x̄ / 2 per node
+    node_dof = model.node_dof.numpy()
+    g_force = np.zeros(model.dof_count)
+    for e in range(model.edge_count):
+        for node in (e, e + 1):
+            g_force[node_dof[node]:node_dof[node] + 3] += half[e]
     free = model.dof_fixed_np == 0
     scale = np.abs(g_core[free]).max()
     np.testing.assert_allclose(g_lag[free], g_core[free], rtol=0, atol=1e-13 * scale)
+    np.testing.assert_allclose(g_lag[free], (g_full - g_force)[free], rtol=0, atol=1e-12 * scale)
     g_fd = checks.finite_difference_gradient(model, state, control, lagged)  # energy() keeps B frozen
     np.testing.assert_allclose(g_fd[free], g_lag[free], rtol=0, atol=1e-7 * scale)
     state = model.state()

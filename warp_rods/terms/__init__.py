@@ -42,7 +42,7 @@ def default_terms(model, control=None, *, gradient_force: bool | None = None) ->
 
     terms: list[Term] = [StretchTerm(), BendTwistTerm()]
     if model.has_magnetization and control is not None and control.field is not None:
-        terms.append(MagneticTerm(gradient_force=gradient_force))
+        terms.append(MagneticTerm(gradient_force=gradient_force))  # torque only: gradient_force=False
     if model.gravity is not None:
         terms.append(GravityTerm())
     return terms

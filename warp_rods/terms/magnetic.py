@@ -84,7 +84,7 @@ def _kernels(field_type, with_gradient: bool):
         xb = x[a + 1]
         return vec7(xa[0], xa[1], xa[2], theta[e], xb[0], xb[1], xb[2])
 
-    @wp.kernel(module="unique")
+    @wp.kernel(module="unique", enable_backward=False)
     def eval_kernel(
         x: wp.array(dtype=vec3),
         theta: wp.array(dtype=f64),
@@ -140,7 +140,7 @@ def _kernels(field_type, with_gradient: bool):
                 for j in range(i + 1):
                     add_band(band, base + i, base + j, f64(0.5) * (h[i, j] + h[j, i]))
 
-    @wp.kernel(module="unique")
+    @wp.kernel(module="unique", enable_backward=False)
     def energy_kernel(
         x: wp.array(dtype=vec3),
         theta: wp.array(dtype=f64),
@@ -176,13 +176,27 @@ class MagneticTerm:
 
     Args:
         gradient_force: evaluate the body force (∇B)ᵀm. Default None: exactly when the field has a
-            gradient. ``False`` on a non-uniform field gives the torque-only model.
+            gradient. ``False`` on a non-uniform field gives the torque-only model, which is not the
+            gradient of any energy (dropping the force breaks it), so it is evaluated as a
+            lagged-field term (:class:`warp_rods.magnets.MagneticTorqueTerm`: B frozen at the edge
+            midpoints of each pseudo-time step) that the energy-guarded solver can converge.
     """
 
     name = "magnetic"
 
     def __init__(self, gradient_force: bool | None = None):
         self.gradient_force = gradient_force
+        self._lagged = None
+
+    def _torque_only(self, field):
+        """The lagged-field torque term when the torque-only model is asked for on a non-uniform field."""
+        if self.gradient_force is False and field.has_gradient:
+            if self._lagged is None:
+                from ..magnets import MagneticTorqueTerm
+
+                self._lagged = MagneticTorqueTerm()
+            return self._lagged
+        return None
 
     def _select(self, field):
         with_grad = field.has_gradient if self.gradient_force is None else (self.gradient_force and field.has_gradient)
@@ -191,6 +205,10 @@ class MagneticTerm:
     def evaluate(self, model, state, control, out, active, hessian=True):
         field = control.field
         if field is None:
+            return
+        lagged = self._torque_only(field)
+        if lagged is not None:
+            lagged.evaluate(model, state, control, out, active, hessian)
             return
         eval_kernel, _ = self._select(field)
         wp.launch(
@@ -205,6 +223,10 @@ class MagneticTerm:
     def energy(self, model, state, control, energy, energy_abs, active):
         field = control.field
         if field is None:
+            return
+        lagged = self._torque_only(field)
+        if lagged is not None:
+            lagged.energy(model, state, control, energy, energy_abs, active)
             return
         _, energy_kernel = self._select(field)
         wp.launch(
