@@ -39,10 +39,9 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from ._types import f64, mat33, mat77, vec3, vec7
+from ._types import f64, mat33, vec3
 from .fields import UniformField
-from .frames import material_d1, material_d2, orthonormalize, parallel_transport
-from .terms.assembly import add_band
+from .terms.magnetic import _kernels as _magnetic_kernels
 from .validation import check_finite, check_int_at_least, check_positive, check_vector
 
 wp.set_module_options({"enable_backward": False})
@@ -50,7 +49,6 @@ wp.set_module_options({"enable_backward": False})
 MU_0 = wp.constant(wp.float64(4e-7 * math.pi))  # vacuum permeability [T·m/A]
 MU_0_OVER_4PI = wp.constant(wp.float64(1e-7))  # μ0/(4π) [T·m/A]
 DIPOLE_CORE_RADIUS = wp.constant(wp.float64(1e-9))  # [m]: B = ∇B = 0 closer than this to a dipole
-FROZEN_FD_STEP = wp.constant(wp.float64(1.0e-5))  # Hessian difference step (× edge length for positions)
 
 #: μ0 [T·m/A] on the host.
 MU0 = 4e-7 * math.pi
@@ -766,124 +764,6 @@ class RotatingUniformField:
 
 
 # -- torque-only model in a non-uniform field --------------------------------------------------------
-@wp.func
-def frozen_gradient(q: vec7, t_old: vec3, a1_old: vec3, mag: vec3, vol: f64, b: vec3):
-    """Energy −V m(q)·b and its gradient over [x_a, θ, x_b] for a field value ``b`` held fixed."""
-    xa = vec3(q[0], q[1], q[2])
-    xb = vec3(q[4], q[5], q[6])
-    e = xb - xa
-    l = wp.length(e)
-    t = e / l
-    r1 = orthonormalize(parallel_transport(t_old, t, a1_old), t)
-    r2 = wp.cross(t, r1)
-    m1 = material_d1(r1, r2, q[3])
-    m2 = material_d2(r1, r2, q[3])
-    perp = m1 * mag[0] + m2 * mag[1]
-    en = -vol * wp.dot(perp + t * mag[2], b)
-    tb = wp.dot(t, b)
-    g_e = (mag[2] * (b - t * tb) - perp * tb) * (-vol / l)
-    g = vec7()
-    for k in range(3):
-        g[k] = -g_e[k]
-        g[4 + k] = g_e[k]
-    g[3] = -vol * (mag[0] * wp.dot(m2, b) - mag[1] * wp.dot(m1, b))
-    return en, g
-
-
-@wp.func
-def gather_edge(e: int, rod: int, x: wp.array(dtype=vec3), theta: wp.array(dtype=f64)):
-    a = e + rod
-    xa = x[a]
-    xb = x[a + 1]
-    return vec7(xa[0], xa[1], xa[2], theta[e], xb[0], xb[1], xb[2])
-
-
-@wp.kernel
-def frozen_eval_kernel(
-    x: wp.array(dtype=vec3),
-    theta: wp.array(dtype=f64),
-    tangent: wp.array(dtype=vec3),
-    ref_d1: wp.array(dtype=vec3),
-    edge_rod: wp.array(dtype=wp.int32),
-    node_dof: wp.array(dtype=wp.int32),
-    magnetization: wp.array(dtype=vec3),
-    volume: wp.array(dtype=f64),
-    rest_length: wp.array(dtype=f64),
-    b_edge: wp.array(dtype=vec3),
-    active: wp.array(dtype=wp.int32),
-    hessian: int,
-    # outputs
-    grad: wp.array(dtype=f64),
-    band: wp.array2d(dtype=f64),
-    energy: wp.array(dtype=f64),
-    energy_abs: wp.array(dtype=f64),
-):
-    e = wp.tid()
-    rod = edge_rod[e]
-    if active[rod] == 0:
-        return
-    mag = magnetization[e]
-    if wp.length_sq(mag) == f64(0.0):
-        return
-    q = gather_edge(e, rod, x, theta)
-    t_old = tangent[e]
-    a1_old = ref_d1[e]
-    vol = volume[e]
-    b = b_edge[e]
-    en, g = frozen_gradient(q, t_old, a1_old, mag, vol, b)
-    wp.atomic_add(energy, rod, en)
-    wp.atomic_add(energy_abs, rod, wp.abs(en))
-    base = node_dof[e + rod]
-    for k in range(7):
-        wp.atomic_add(grad, base + k, g[k])
-    if hessian != 0:
-        h = mat77()
-        lx = rest_length[e]
-        for k in range(7):
-            step = FROZEN_FD_STEP
-            if k != 3:
-                step = FROZEN_FD_STEP * lx
-            qp = q
-            qp[k] = q[k] + step
-            ep, gp = frozen_gradient(qp, t_old, a1_old, mag, vol, b)
-            qm = q
-            qm[k] = q[k] - step
-            em, gm = frozen_gradient(qm, t_old, a1_old, mag, vol, b)
-            for i in range(7):
-                h[i, k] = (gp[i] - gm[i]) / (f64(2.0) * step)
-        for i in range(7):
-            for j in range(i + 1):
-                add_band(band, base + i, base + j, f64(0.5) * (h[i, j] + h[j, i]))
-
-
-@wp.kernel
-def frozen_energy_kernel(
-    x: wp.array(dtype=vec3),
-    theta: wp.array(dtype=f64),
-    tangent: wp.array(dtype=vec3),
-    ref_d1: wp.array(dtype=vec3),
-    edge_rod: wp.array(dtype=wp.int32),
-    magnetization: wp.array(dtype=vec3),
-    volume: wp.array(dtype=f64),
-    b_edge: wp.array(dtype=vec3),
-    active: wp.array(dtype=wp.int32),
-    # outputs
-    energy: wp.array(dtype=f64),
-    energy_abs: wp.array(dtype=f64),
-):
-    e = wp.tid()
-    rod = edge_rod[e]
-    if active[rod] == 0:
-        return
-    mag = magnetization[e]
-    if wp.length_sq(mag) == f64(0.0):
-        return
-    q = gather_edge(e, rod, x, theta)
-    en, g = frozen_gradient(q, tangent[e], ref_d1[e], mag, volume[e], b_edge[e])
-    wp.atomic_add(energy, rod, en)
-    wp.atomic_add(energy_abs, rod, wp.abs(en))
-
-
 _SAMPLE_KERNELS: dict = {}
 
 
@@ -939,9 +819,10 @@ class MagneticTorqueTerm:
         b = self._buffer(model)
         wp.launch(_sample_kernel(type(field)), dim=model.edge_count, inputs=[state.x, model.edge_rod, field.params],
                   outputs=[b], device=model.device)
-        wp.launch(frozen_eval_kernel, dim=model.edge_count,
+        eval_kernel, _ = _magnetic_kernels(type(field), False, frozen=True)
+        wp.launch(eval_kernel, dim=model.edge_count,
                   inputs=[state.x, state.theta, state.tangent, state.ref_d1, model.edge_rod, model.node_dof,
-                          model.magnetization, model.volume, model.rest_length, b, active, int(hessian)],
+                          model.magnetization, model.volume, model.rest_length, field.params, b, active, int(hessian)],
                   outputs=[out.grad, out.band, out.energy, out.energy_abs], device=model.device)
 
     def energy(self, model, state, control, energy, energy_abs, active):
@@ -949,9 +830,10 @@ class MagneticTorqueTerm:
         if field is None:
             return
         b = self._buffer(model)
-        wp.launch(frozen_energy_kernel, dim=model.edge_count,
+        _, energy_kernel = _magnetic_kernels(type(field), False, frozen=True)
+        wp.launch(energy_kernel, dim=model.edge_count,
                   inputs=[state.x, state.theta, state.tangent, state.ref_d1, model.edge_rod, model.magnetization,
-                          model.volume, b, active],
+                          model.volume, field.params, b, active],
                   outputs=[energy, energy_abs], device=model.device)
 
 

@@ -22,12 +22,12 @@ import time
 import numpy as np
 import warp as wp
 
-from .._types import f64, vec3
+from .._types import f64
 from ..linalg import MODE_STEP
-from ..terms import Assembly, default_terms
 from ..terms.assembly import zero
 from ..validation import check_int_at_least, check_positive
-from .implicit import EPS, commit_kernel, residual_kernel, retract_kernel
+from .base import RelaxSolver
+from .implicit import commit_kernel, retract_kernel
 from .result import CONVERGED, DIVERGED, NOT_CONVERGED, RUNNING, RelaxResult, apply_base_kernel
 
 wp.set_module_options({"enable_backward": False})
@@ -165,7 +165,7 @@ def fire_status_kernel(
         active[rod] = 0
 
 
-class SolverExplicit:
+class SolverExplicit(RelaxSolver):
     """FIRE-damped explicit dynamics to rest (baseline).
 
     Args:
@@ -180,39 +180,24 @@ class SolverExplicit:
     def __init__(self, model, terms=None, *, tolerance: float = 1e-8, max_steps: int = 2_000_000,
                  safety: float = 0.5, steps_per_check: int = 100, floor_factor: float = 10.0,
                  use_graph: bool = True):
-        self.model = model
-        self.terms = terms
-        self.tolerance = check_positive("tolerance", tolerance)
+        super().__init__(model, terms, tolerance=tolerance, floor_factor=floor_factor, use_graph=use_graph)
         self.max_steps = check_int_at_least("max_steps", max_steps, 1)
         self.safety = check_positive("safety", safety)
         self.steps_per_check = check_int_at_least("steps_per_check", steps_per_check, 1)
         dev = model.device
         rc = model.rod_count
-        self.assembly = Assembly(model)
-        self.trial = model.state()
-        self._work = model.state()
         self.vel = wp.zeros(model.dof_count, dtype=f64, device=dev)
         self.mass = wp.zeros(model.dof_count, dtype=f64, device=dev)
         wp.launch(dof_mass_kernel, dim=model.node_count + model.edge_count,
                   inputs=[model.node_mass, model.edge_inertia, model.node_dof, model.edge_dof, model.node_count],
                   outputs=[self.mass], device=dev)
         z = lambda dtype=f64: wp.zeros(rc, dtype=dtype, device=dev)  # noqa: E731
-        self.power, self.v_norm2, self.f_norm2, self.dt, self.alpha, self.residual = (z() for _ in range(6))
-        self.positive_steps, self.reset, self.status, self.active, self.steps = (z(wp.int32) for _ in range(5))
-        self.ones_f = wp.ones(rc, dtype=f64, device=dev)
+        self.power, self.v_norm2, self.f_norm2, self.dt, self.alpha = (z() for _ in range(5))
+        self.positive_steps, self.reset, self.steps = (z(wp.int32) for _ in range(3))
         self.ones_i = wp.ones(rc, dtype=wp.int32, device=dev)
         self.step_mode = wp.full(rc, int(MODE_STEP), dtype=wp.int32, device=dev)
-        dof_rod = np.repeat(np.arange(rc, dtype=np.int32), 4 * model.rod_segments_np + 3)
-        self.dof_rod = wp.array(dof_rod, dtype=wp.int32, device=dev)
         self.dt_max_np = self._stable_step() * self.safety
         self.dt_max = wp.array(self.dt_max_np, dtype=f64, device=dev)
-        seg = model.rod_segments_np.astype(float)
-        floor = floor_factor * EPS * np.maximum(seg**3, model.rod_stiffness_ratio_np * seg)
-        self.tolerance_effective = np.maximum(self.tolerance, floor)
-        self._tol = wp.array(self.tolerance_effective, dtype=f64, device=dev)
-        self.use_graph = use_graph
-        self._graph_cache = None
-        self._terms_for = None
 
     def _stable_step(self) -> np.ndarray:
         """Explicit stability limit per rod [s] from the axial, bending and twist wave speeds."""
@@ -227,13 +212,6 @@ class SolverExplicit:
             twist = h / math.sqrt(float(np.max(spec.twist)) / float(np.min(spec.polar_inertia_per_length)))
             out[r] = min(axial, bend, twist)
         return out
-
-    def _terms(self, control):
-        if self.terms is not None:
-            return self.terms
-        if self._terms_for is None or self._terms_for[0] is not control.field:
-            self._terms_for = (control.field, default_terms(self.model, control))
-        return self._terms_for[1]
 
     def step(self, state, control) -> None:
         """One FIRE time step of every active rod (allocation-free)."""
@@ -266,17 +244,9 @@ class SolverExplicit:
                   outputs=[state.x, state.theta, state.tangent, state.ref_d1, state.ref_twist], device=dev)
 
     def _check(self, state, control) -> None:
-        m = self.model
-        a = self.assembly
-        a.zero(hessian=False)
-        for term in self._terms(control):
-            term.evaluate(m, state, control, a, self.active, False)
-        zero(self.residual)
-        wp.launch(residual_kernel, dim=m.dof_count,
-                  inputs=[a.grad, m.dof_fixed, self.dof_rod, m.rod_dof_start, m.rod_force_scale, m.rod_moment_scale,
-                          self.active], outputs=[self.residual], device=m.device)
-        wp.launch(fire_status_kernel, dim=m.rod_count, inputs=[self.residual, self._tol],
-                  outputs=[self.status, self.active, self.steps, self.steps_per_check], device=m.device)
+        self.evaluate_residual(state, control)
+        wp.launch(fire_status_kernel, dim=self.model.rod_count, inputs=[self.residual, self._tolerance_in],
+                  outputs=[self.status, self.active, self.steps, self.steps_per_check], device=self.model.device)
 
     def _block(self, state, control) -> None:
         for _ in range(self.steps_per_check):
@@ -335,24 +305,7 @@ class SolverExplicit:
             bar.close()
         state.assign(work)
         elapsed = time.perf_counter() - t0
-        self.active.fill_(1)
-        self._check_final(state, control)
-        st = self.status.numpy().copy()
-        codes = np.where(st == RUNNING, NOT_CONVERGED, st)
-        return RelaxResult(status_codes=codes, iterations=self.steps.numpy().copy(), residual=self.residual.numpy().copy(),
-                           energy=self.assembly.energy.numpy().copy(), tolerance=self.tolerance_effective.copy(),
-                           escapes=np.zeros(m.rod_count, dtype=np.int32), solve_time_s=elapsed)
-
-    def _check_final(self, state, control) -> None:
-        m = self.model
-        a = self.assembly
-        a.zero(hessian=False)
-        for term in self._terms(control):
-            term.evaluate(m, state, control, a, self.active, False)
-        zero(self.residual)
-        wp.launch(residual_kernel, dim=m.dof_count,
-                  inputs=[a.grad, m.dof_fixed, self.dof_rod, m.rod_dof_start, m.rod_force_scale, m.rod_moment_scale,
-                          self.active], outputs=[self.residual], device=m.device)
+        return self._result(state, control, elapsed, self.steps.numpy().copy(), np.zeros(m.rod_count, dtype=np.int32))
 
 
 __all__ = ["SolverExplicit", "CONVERGED", "DIVERGED"]

@@ -28,7 +28,6 @@ relaxes with one launch per term and each rod keeps its own μ and status.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 
 import numpy as np
 import warp as wp
@@ -37,40 +36,12 @@ from .._types import BAND, f64, vec3
 from ..frames import orthonormalize, parallel_transport, reference_twist
 from ..linalg import MODE_IDLE, MODE_PROBE, MODE_STEP, ldlt_solve_kernel
 from ..model import NODE_CLAMP
-from ..terms import Assembly, default_terms
 from ..terms.assembly import zero
 from ..validation import check_int_at_least, check_positive
-from .result import CONVERGED, DIVERGED, FAILED, NOT_CONVERGED, RUNNING, RelaxResult, apply_base_kernel
+from .base import RelaxSolver, residual_kernel
+from .result import CONVERGED, DIVERGED, FAILED, NOT_CONVERGED, RUNNING, RelaxResult, apply_base_kernel  # noqa: F401
 
 wp.set_module_options({"enable_backward": False})
-
-EPS = 2.220446049250313e-16
-
-
-@wp.kernel
-def residual_kernel(
-    grad: wp.array(dtype=f64),
-    fixed: wp.array(dtype=wp.int32),
-    dof_rod: wp.array(dtype=wp.int32),
-    rod_dof_start: wp.array(dtype=wp.int32),
-    force_scale: wp.array(dtype=f64),
-    moment_scale: wp.array(dtype=f64),
-    active: wp.array(dtype=wp.int32),
-    # outputs
-    residual: wp.array(dtype=f64),
-):
-    d = wp.tid()
-    rod = dof_rod[d]
-    if active[rod] == 0 or fixed[d] != 0:
-        return
-    scale = force_scale[rod]
-    if (d - rod_dof_start[rod]) % 4 == 3:
-        scale = moment_scale[rod]
-    r = wp.abs(grad[d]) / scale
-    if not wp.isfinite(r):
-        r = f64(1.0e300)
-    wp.atomic_max(residual, rod, r)
-
 
 @wp.kernel
 def choose_mode_kernel(
@@ -343,7 +314,7 @@ def escape_scale_kernel(
     scale[rod] = a
 
 
-class SolverImplicit:
+class SolverImplicit(RelaxSolver):
     """Relaxes a :class:`~warp_rods.model.State` to equilibrium by implicit damped dynamics.
 
     Args:
@@ -377,52 +348,28 @@ class SolverImplicit:
         floor_factor: float = 10.0,
         use_graph: bool = True,
     ):
-        self.model = model
-        self.terms = terms
-        self.tolerance = check_positive("tolerance", tolerance)
+        super().__init__(model, terms, tolerance=tolerance, floor_factor=floor_factor, use_graph=use_graph)
         self.max_iterations = check_int_at_least("max_iterations", max_iterations, 1)
         self.mu0 = check_positive("mu0", mu0)
         self.mu_min = 1e-12
         self.mu_max = 1e16
         dev = model.device
         rc = model.rod_count
-        self.assembly = Assembly(model)
-        self.trial = model.state()
         self.factor = wp.zeros((model.dof_count, BAND + 1), dtype=f64, device=dev)
         self.delta = wp.zeros(model.dof_count, dtype=f64, device=dev)
         z = lambda dtype=f64: wp.zeros(rc, dtype=dtype, device=dev)  # noqa: E731
         self.energy_trial, self.energy_trial_abs = z(), z()
-        self.residual, self.mu, self.nu, self.step_scale, self.scale = z(), z(), z(), z(), z()
+        self.mu, self.nu, self.step_scale, self.scale = z(), z(), z(), z()
         self.g_dot_delta, self.delta_d_delta = z(), z()
         self.tolerance_rod = z()
-        self.mode, self.status, self.active, self.accepted = (z(wp.int32) for _ in range(4))
+        self.mode, self.accepted = z(wp.int32), z(wp.int32)
         self.negative_pivots, self.most_negative = z(wp.int32), z(wp.int32)
         self.rod_iterations, self.escapes = z(wp.int32), z(wp.int32)
-        seg = model.rod_segments_np.astype(float)
-        floor = floor_factor * EPS * np.maximum(seg**3, model.rod_stiffness_ratio_np * seg)
-        self.tolerance_floor = floor
-        self.tolerance_effective = np.maximum(self.tolerance, floor)
-        self._tolerance_in = wp.array(self.tolerance_effective, dtype=f64, device=dev)
-        dof_rod = np.repeat(np.arange(rc, dtype=np.int32), 4 * model.rod_segments_np + 3)
-        self.dof_rod = wp.array(dof_rod, dtype=wp.int32, device=dev)
-        pins_interior = np.array(
-            [any(k > 0 for k in spec.pinned) for spec in model._specs], dtype=np.int32
-        )
+        pins_interior = np.array([any(k > 0 for k in spec.pinned) for spec in model._specs], dtype=np.int32)
         lin = np.ones(rc, dtype=np.int32) if not retraction else pins_interior
         self.linear_update = wp.array(lin, dtype=wp.int32, device=dev)
-        self._terms_for = None
-        self._work = model.state()
-        self.use_graph = use_graph
-        self._graph_cache = None
 
     # -- pieces of one iteration ------------------------------------------------------------
-    def _terms(self, control):
-        if self.terms is not None:
-            return self.terms
-        if self._terms_for is None or self._terms_for[0] is not control.field:
-            self._terms_for = (control.field, default_terms(self.model, control))
-        return self._terms_for[1]
-
     def prepare(self, state, control) -> None:
         """Apply the base pose (prescribed motion) and reset per-rod solver state."""
         m = self.model
@@ -554,32 +501,8 @@ class SolverImplicit:
             bar.close()
         state.assign(work)
         elapsed = time.perf_counter() - t0
-        return self._result(state, control, elapsed)
-
-    def _result(self, state, control, elapsed: float) -> RelaxResult:
-        # Final residual at the returned state (one more gradient evaluation, no Hessian).
-        m = self.model
-        a = self.assembly
-        self.active.fill_(1)
-        a.zero(hessian=False)
-        for term in self._terms(control):
-            term.evaluate(m, state, control, a, self.active, False)
-        self.residual.zero_()
-        wp.launch(residual_kernel, dim=m.dof_count,
-                  inputs=[a.grad, m.dof_fixed, self.dof_rod, m.rod_dof_start, m.rod_force_scale,
-                          m.rod_moment_scale, self.active], outputs=[self.residual], device=m.device)
-        status = self.status.numpy().copy()
-        codes = np.where(status == RUNNING, NOT_CONVERGED, status)
-        codes = np.where(status == 4, FAILED, codes)
-        return RelaxResult(
-            status_codes=codes,
-            iterations=self.rod_iterations.numpy().copy(),
-            residual=self.residual.numpy().copy(),
-            energy=a.energy.numpy().copy(),
-            tolerance=self.tolerance_effective.copy(),
-            escapes=self.escapes.numpy().copy(),
-            solve_time_s=elapsed,
-        )
+        return self._result(state, control, elapsed, self.rod_iterations.numpy().copy(),
+                            self.escapes.numpy().copy())
 
 
 __all__ = ["SolverImplicit", "CONVERGED", "NOT_CONVERGED", "DIVERGED", "FAILED"]

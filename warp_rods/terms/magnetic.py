@@ -28,16 +28,27 @@ FD_STEP = wp.constant(wp.float64(1.0e-5))
 _KERNELS: dict = {}
 
 
-def _kernels(field_type, with_gradient: bool):
-    key = (field_type, with_gradient)
+def _kernels(field_type, with_gradient: bool, frozen: bool = False):
+    """Eval and energy kernels of the magnetic term for ``field_type``.
+
+    ``frozen``: B is not evaluated at the (perturbed) midpoints but read per edge from ``b_edge``
+    (the lagged-field torque-only model, :class:`warp_rods.magnets.MagneticTorqueTerm`).
+    """
+    key = (field_type, with_gradient, frozen)
     if key in _KERNELS:
         return _KERNELS[key]
     b_func = field_type.B
     grad_func = field_type.grad_B
 
     @wp.func(module="unique")
+    def field_value(params: wp.array2d(dtype=f64), rod: int, xm: vec3, b_fixed: vec3):
+        if wp.static(frozen):
+            return b_fixed
+        return b_func(params, rod, xm)
+
+    @wp.func(module="unique")
     def magnetic_gradient(q: vec7, t_old: vec3, a1_old: vec3, mag: vec3, vol: f64,
-                          params: wp.array2d(dtype=f64), rod: int):
+                          params: wp.array2d(dtype=f64), rod: int, b_fixed: vec3):
         xa = vec3(q[0], q[1], q[2])
         xb = vec3(q[4], q[5], q[6])
         e = xb - xa
@@ -50,7 +61,7 @@ def _kernels(field_type, with_gradient: bool):
         perp = m1 * mag[0] + m2 * mag[1]
         mvec = perp + t * mag[2]
         xm = (xa + xb) * f64(0.5)
-        b = b_func(params, rod, xm)
+        b = field_value(params, rod, xm, b_fixed)
         en = -vol * wp.dot(mvec, b)
         tb = wp.dot(t, b)
         g_e = (mag[2] * (b - t * tb) - perp * tb) * (-vol / l)
@@ -68,14 +79,14 @@ def _kernels(field_type, with_gradient: bool):
 
     @wp.func(module="unique")
     def magnetic_energy(q: vec7, t_old: vec3, a1_old: vec3, mag: vec3, vol: f64,
-                        params: wp.array2d(dtype=f64), rod: int):
+                        params: wp.array2d(dtype=f64), rod: int, b_fixed: vec3):
         xa = vec3(q[0], q[1], q[2])
         xb = vec3(q[4], q[5], q[6])
         t = wp.normalize(xb - xa)
         r1 = orthonormalize(parallel_transport(t_old, t, a1_old), t)
         r2 = wp.cross(t, r1)
         mvec = material_d1(r1, r2, q[3]) * mag[0] + material_d2(r1, r2, q[3]) * mag[1] + t * mag[2]
-        return -vol * wp.dot(mvec, b_func(params, rod, (xa + xb) * f64(0.5)))
+        return -vol * wp.dot(mvec, field_value(params, rod, (xa + xb) * f64(0.5), b_fixed))
 
     @wp.func(module="unique")
     def gather(e: int, rod: int, x: wp.array(dtype=vec3), theta: wp.array(dtype=f64)):
@@ -96,6 +107,7 @@ def _kernels(field_type, with_gradient: bool):
         volume: wp.array(dtype=f64),
         rest_length: wp.array(dtype=f64),
         params: wp.array2d(dtype=f64),
+        b_edge: wp.array(dtype=vec3),
         active: wp.array(dtype=wp.int32),
         hessian: int,
         # outputs
@@ -115,7 +127,10 @@ def _kernels(field_type, with_gradient: bool):
         t_old = tangent[e]
         a1_old = ref_d1[e]
         vol = volume[e]
-        en, g = magnetic_gradient(q, t_old, a1_old, mag, vol, params, rod)
+        b_fixed = vec3()
+        if wp.static(frozen):
+            b_fixed = b_edge[e]
+        en, g = magnetic_gradient(q, t_old, a1_old, mag, vol, params, rod, b_fixed)
         wp.atomic_add(energy, rod, en)
         wp.atomic_add(energy_abs, rod, wp.abs(en))
         base = node_dof[e + rod]
@@ -130,10 +145,10 @@ def _kernels(field_type, with_gradient: bool):
                     step = FD_STEP * lx
                 qp = q
                 qp[k] = q[k] + step
-                ep, gp = magnetic_gradient(qp, t_old, a1_old, mag, vol, params, rod)
+                ep, gp = magnetic_gradient(qp, t_old, a1_old, mag, vol, params, rod, b_fixed)
                 qm = q
                 qm[k] = q[k] - step
-                em, gm = magnetic_gradient(qm, t_old, a1_old, mag, vol, params, rod)
+                em, gm = magnetic_gradient(qm, t_old, a1_old, mag, vol, params, rod, b_fixed)
                 for i in range(7):
                     h[i, k] = (gp[i] - gm[i]) / (f64(2.0) * step)
             for i in range(7):
@@ -150,6 +165,7 @@ def _kernels(field_type, with_gradient: bool):
         magnetization: wp.array(dtype=vec3),
         volume: wp.array(dtype=f64),
         params: wp.array2d(dtype=f64),
+        b_edge: wp.array(dtype=vec3),
         active: wp.array(dtype=wp.int32),
         # outputs
         energy: wp.array(dtype=f64),
@@ -163,7 +179,10 @@ def _kernels(field_type, with_gradient: bool):
         if wp.length_sq(mag) == f64(0.0):
             return
         q = gather(e, rod, x, theta)
-        en = magnetic_energy(q, tangent[e], ref_d1[e], mag, volume[e], params, rod)
+        b_fixed = vec3()
+        if wp.static(frozen):
+            b_fixed = b_edge[e]
+        en = magnetic_energy(q, tangent[e], ref_d1[e], mag, volume[e], params, rod, b_fixed)
         wp.atomic_add(energy, rod, en)
         wp.atomic_add(energy_abs, rod, wp.abs(en))
 
@@ -198,6 +217,12 @@ class MagneticTerm:
             return self._lagged
         return None
 
+    def _no_b(self, model):
+        """Placeholder for the frozen-field input the field-evaluating kernels do not read."""
+        if getattr(self, "_empty", None) is None or self._empty.device != model.device:
+            self._empty = wp.zeros(1, dtype=vec3, device=model.device)
+        return self._empty
+
     def _select(self, field):
         with_grad = field.has_gradient if self.gradient_force is None else (self.gradient_force and field.has_gradient)
         return _kernels(type(field), bool(with_grad))
@@ -215,7 +240,8 @@ class MagneticTerm:
             eval_kernel,
             dim=model.edge_count,
             inputs=[state.x, state.theta, state.tangent, state.ref_d1, model.edge_rod, model.node_dof,
-                    model.magnetization, model.volume, model.rest_length, field.params, active, int(hessian)],
+                    model.magnetization, model.volume, model.rest_length, field.params, self._no_b(model), active,
+                    int(hessian)],
             outputs=[out.grad, out.band, out.energy, out.energy_abs],
             device=model.device,
         )
@@ -233,7 +259,7 @@ class MagneticTerm:
             energy_kernel,
             dim=model.edge_count,
             inputs=[state.x, state.theta, state.tangent, state.ref_d1, model.edge_rod, model.magnetization,
-                    model.volume, field.params, active],
+                    model.volume, field.params, self._no_b(model), active],
             outputs=[energy, energy_abs],
             device=model.device,
         )
