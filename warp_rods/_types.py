@@ -16,5 +16,7 @@ BAND = 10
 
 vec11 = wp.types.vector(length=11, dtype=wp.float64)
 mat11 = wp.types.matrix(shape=(11, 11), dtype=wp.float64)
+vec8 = wp.types.vector(length=8, dtype=wp.float64)
+mat88 = wp.types.matrix(shape=(8, 8), dtype=wp.float64)
 vec7 = wp.types.vector(length=7, dtype=wp.float64)
 mat77 = wp.types.matrix(shape=(7, 7), dtype=wp.float64)

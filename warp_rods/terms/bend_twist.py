@@ -16,39 +16,73 @@ first edge acts at s = h/2 and is first order).
 
 The gradient is analytic (reference frames move by time-parallel transport, so the variation of
 the directors is along t and drops out of κb·m). The Hessian is the symmetrised central difference
-of the analytic gradient over the 11 stencil DOFs, with the reference frames transported to each
-perturbed configuration: the symmetric part is the exact Hessian of the energy in these
-coordinates to O(ε²) (the antisymmetric part, from the path dependence of parallel transport, is
-discarded).
+of the analytic gradient over the stencil's intrinsic variables (e_a, e_b, θ_a, θ_b: 8, or 4 at
+the clamp, instead of 11 DOFs), with the reference frames transported to each perturbed
+configuration, pulled back to the DOFs by the constant Jacobian of e = x_{i+1} − x_i: the symmetric
+part is the exact Hessian to O(step²) (the antisymmetric part, from the path dependence of parallel
+transport, is discarded).
 """
 
 from __future__ import annotations
 
 import warp as wp
 
-from .._types import f64, mat11, vec3, vec11
+from .._types import f64, mat88, vec3, vec8, vec11
 from ..frames import material_d1, material_d2, orthonormalize, parallel_transport, reference_twist
 from ..model import NODE_CLAMP, NODE_END
 from .assembly import add_band
 
 wp.set_module_options({"enable_backward": False})
 
-#: Relative finite-difference step of the Hessian (positions: × l_i; twists: rad). Balances the
-#: O(ε²) truncation (~1e-10 relative) against round-off (~1e-11 relative) in float64.
+#: Relative central-difference step of the Hessian (positions: × l_i; twists: rad). Balances the
+#: O(step²) truncation (~1e-10 relative) against round-off (~1e-11 relative) in float64. Central
+#: (not forward) differences keep mirror symmetries exact: a planar problem stays planar to
+#: round-off instead of drifting out of plane by the Hessian's O(step) error.
 FD_STEP = wp.constant(wp.float64(1.0e-5))
 
 
 @wp.func
-def stencil_geometry(q: vec11, t0: vec3, a10: vec3, t1: vec3, a11: vec3, mref_old: f64):
-    """Edges, unit tangents, material directors and reference twist of a stencil at DOFs ``q``.
+def to_intrinsic(q: vec11):
+    """Stencil DOFs [x_a, θ_a, x_b, θ_b, x_c] → intrinsic variables [e_a, e_b, θ_a, θ_b]
+    (the energy is invariant under translation, so it depends on the edges only)."""
+    return vec8(q[4] - q[0], q[5] - q[1], q[6] - q[2], q[8] - q[4], q[9] - q[5], q[10] - q[6], q[3], q[7])
 
-    The stored frames (t0, a10), (t1, a11) are transported to the tangents of ``q``.
+
+@wp.func
+def to_stencil(g: vec8):
+    """Pull a gradient over [e_a, e_b, θ_a, θ_b] back to the 11 stencil DOFs (Jᵀ g)."""
+    out = vec11()
+    for k in range(3):
+        out[k] = -g[k]
+        out[4 + k] = g[k] - g[3 + k]
+        out[8 + k] = g[3 + k]
+    out[3] = g[6]
+    out[7] = g[7]
+    return out
+
+
+@wp.func
+def stencil_map(i: int):
+    """Row i of the Jacobian ∂u/∂q as up to two (variable, coefficient) pairs (−1: none)."""
+    if i < 3:
+        return i, f64(-1.0), -1, f64(0.0)
+    if i == 3:
+        return 6, f64(1.0), -1, f64(0.0)
+    if i < 7:
+        return i - 4, f64(1.0), i - 1, f64(-1.0)
+    if i == 7:
+        return 7, f64(1.0), -1, f64(0.0)
+    return i - 5, f64(1.0), -1, f64(0.0)
+
+
+@wp.func
+def stencil_geometry(u: vec8, t0: vec3, a10: vec3, t1: vec3, a11: vec3, mref_old: f64):
+    """Edge lengths, material directors and reference twist at intrinsic variables ``u``.
+
+    The stored frames (t0, a10), (t1, a11) are transported to the tangents of ``u``.
     """
-    xa = vec3(q[0], q[1], q[2])
-    xb = vec3(q[4], q[5], q[6])
-    xc = vec3(q[8], q[9], q[10])
-    ea = xb - xa
-    eb = xc - xb
+    ea = vec3(u[0], u[1], u[2])
+    eb = vec3(u[3], u[4], u[5])
     la = wp.length(ea)
     lb = wp.length(eb)
     ta = ea / la
@@ -57,10 +91,10 @@ def stencil_geometry(q: vec11, t0: vec3, a10: vec3, t1: vec3, a11: vec3, mref_ol
     r1b = orthonormalize(parallel_transport(t1, tb, a11), tb)
     r2a = wp.cross(ta, r1a)
     r2b = wp.cross(tb, r1b)
-    m1a = material_d1(r1a, r2a, q[3])
-    m2a = material_d2(r1a, r2a, q[3])
-    m1b = material_d1(r1b, r2b, q[7])
-    m2b = material_d2(r1b, r2b, q[7])
+    m1a = material_d1(r1a, r2a, u[6])
+    m2a = material_d2(r1a, r2a, u[6])
+    m1b = material_d1(r1b, r2b, u[7])
+    m2b = material_d2(r1b, r2b, u[7])
     mref = reference_twist(ta, r1a, tb, r1b, mref_old)
     return ea, eb, la, lb, m1a, m2a, m1b, m2b, mref
 
@@ -87,7 +121,7 @@ def angle_over_sine(c: f64, s: f64):
 @wp.func
 def bend_twist_strain(q: vec11, t0: vec3, a10: vec3, t1: vec3, a11: vec3, mref_old: f64):
     """(κ1, κ2, τ): integrated material curvatures and twist at the stencil's node."""
-    ea, eb, la, lb, m1a, m2a, m1b, m2b, mref = stencil_geometry(q, t0, a10, t1, a11, mref_old)
+    ea, eb, la, lb, m1a, m2a, m1b, m2b, mref = stencil_geometry(to_intrinsic(q), t0, a10, t1, a11, mref_old)
     ta = ea / la
     tb = eb / lb
     u = wp.cross(ta, tb)
@@ -101,26 +135,27 @@ def bend_twist_strain(q: vec11, t0: vec3, a10: vec3, t1: vec3, a11: vec3, mref_o
 @wp.func
 def bend_twist_energy(q: vec11, t0: vec3, a10: vec3, t1: vec3, a11: vec3, mref_old: f64,
                       stiff: vec3, rest: vec3, inv_l: f64):
+    """Energy only (line searches)."""
     s = bend_twist_strain(q, t0, a10, t1, a11, mref_old) - rest
     return f64(0.5) * inv_l * (stiff[0] * s[0] * s[0] + stiff[1] * s[1] * s[1] + stiff[2] * s[2] * s[2])
 
 
 @wp.func
-def bend_twist_gradient(q: vec11, t0: vec3, a10: vec3, t1: vec3, a11: vec3, mref_old: f64,
+def bend_twist_gradient(u: vec8, t0: vec3, a10: vec3, t1: vec3, a11: vec3, mref_old: f64,
                         stiff: vec3, rest: vec3, inv_l: f64):
-    """Energy and its gradient with respect to the 11 stencil DOFs [x_a, θ_a, x_b, θ_b, x_c]."""
-    ea, eb, la, lb, m1a, m2a, m1b, m2b, mref = stencil_geometry(q, t0, a10, t1, a11, mref_old)
+    """Energy and its gradient with respect to the intrinsic variables [e_a, e_b, θ_a, θ_b]."""
+    ea, eb, la, lb, m1a, m2a, m1b, m2b, mref = stencil_geometry(u, t0, a10, t1, a11, mref_old)
     ta = ea / la
     tb = eb / lb
-    u = wp.cross(ta, tb)
+    n_ab = wp.cross(ta, tb)
     c = wp.dot(ta, tb)
-    w, h = angle_over_sine(c, wp.length(u))
-    kb = u * w
+    w, h = angle_over_sine(c, wp.length(n_ab))
+    kb = n_ab * w
     v1 = (m1a + m1b) * f64(0.5)
     v2 = (m2a + m2b) * f64(0.5)
     k1 = wp.dot(kb, v1)
     k2 = wp.dot(kb, v2)
-    tw = q[7] - q[3] + mref
+    tw = u[7] - u[6] + mref
     s1 = k1 - rest[0]
     s2 = k2 - rest[1]
     st = tw - rest[2]
@@ -128,29 +163,23 @@ def bend_twist_gradient(q: vec11, t0: vec3, a10: vec3, t1: vec3, a11: vec3, mref
     c1 = stiff[0] * s1 * inv_l
     c2 = stiff[1] * s2 * inv_l
     ct = stiff[2] * st * inv_l
-    # κb = w u with u = t_a × t_b, w = φ/sin φ:  δ(κb·v) = w δ(u·v) − h (u·v) δc,  c = t_a·t_b
-    # ∇_{e_a}(u·v) = P_a (t_b × v)/ℓ_a,  ∇_{e_b}(u·v) = P_b (v × t_a)/ℓ_b,
+    # κb = w n with n = t_a × t_b, w = φ/sin φ:  δ(κb·v) = w δ(n·v) − h (n·v) δc,  c = t_a·t_b
+    # ∇_{e_a}(n·v) = P_a (t_b × v)/ℓ_a,  ∇_{e_b}(n·v) = P_b (v × t_a)/ℓ_b,
     # ∇_{e_a} c = P_a t_b/ℓ_a,  ∇_{e_b} c = P_b t_a/ℓ_b   (P = I − t tᵀ)
     vv = v1 * c1 + v2 * c2  # combined: Σ_k c_k ∇(κb·v_k) = ∇(κb·vv) with vv fixed
-    uv = wp.dot(u, vv)
+    uv = wp.dot(n_ab, vv)
     ga = wp.cross(tb, vv) * w - tb * (h * uv)
     gb = wp.cross(vv, ta) * w - ta * (h * uv)
     g_ea = (ga - ta * wp.dot(ta, ga)) / la
     g_eb = (gb - tb * wp.dot(tb, gb)) / lb
     # reference twist (Bergou et al. 2010): ∂m_ref/∂e = κb_tan/(2ℓ), κb_tan = 2 t_a × t_b/(1 + c),
     # a property of parallel transport, independent of the curvature measure used for bending
-    kbt = u * (f64(2.0) / (f64(1.0) + c))
+    kbt = n_ab * (f64(2.0) / (f64(1.0) + c))
     g_ea = g_ea + kbt * (f64(0.5) * ct / la)
     g_eb = g_eb + kbt * (f64(0.5) * ct / lb)
     g_tha = f64(0.5) * (c1 * wp.dot(kb, m2a) - c2 * wp.dot(kb, m1a)) - ct
     g_thb = f64(0.5) * (c1 * wp.dot(kb, m2b) - c2 * wp.dot(kb, m1b)) + ct
-    g = vec11()
-    for k in range(3):
-        g[k] = -g_ea[k]
-        g[4 + k] = g_ea[k] - g_eb[k]
-        g[8 + k] = g_eb[k]
-    g[3] = g_tha
-    g[7] = g_thb
+    g = vec8(g_ea[0], g_ea[1], g_ea[2], g_eb[0], g_eb[1], g_eb[2], g_tha, g_thb)
     return en, g
 
 
@@ -224,32 +253,53 @@ def bend_twist_eval_kernel(
     rest = rest_strain[n]
     vor = voronoi_length[n]
     inv_l = f64(1.0) / vor
-    en, g = bend_twist_gradient(q, t0, a10, t1, a11, mref, stiff, rest, inv_l)
+    u = to_intrinsic(q)
+    en, g8 = bend_twist_gradient(u, t0, a10, t1, a11, mref, stiff, rest, inv_l)
+    g = to_stencil(g8)
     wp.atomic_add(energy, rod, en)
     wp.atomic_add(energy_abs, rod, en)
     base = node_dof[n] - 4
     kmin = int(0)
+    vmin = int(0)
     if kind == NODE_CLAMP:
         kmin = 4  # the ghost DOFs are not unknowns
+        vmin = 3  # e_a and θ_a are the clamp's: only e_b and θ_b vary
     for k in range(kmin, 11):
         wp.atomic_add(grad, base + k, g[k])
     if hessian != 0:
-        h = mat11()
-        for k in range(kmin, 11):
-            step = FD_STEP
-            if k != 3 and k != 7:
-                step = FD_STEP * vor
-            qp = q
-            qp[k] = q[k] + step
-            ep, gp = bend_twist_gradient(qp, t0, a10, t1, a11, mref, stiff, rest, inv_l)
-            qm = q
-            qm[k] = q[k] - step
-            em, gm = bend_twist_gradient(qm, t0, a10, t1, a11, mref, stiff, rest, inv_l)
-            for i in range(11):
-                h[i, k] = (gp[i] - gm[i]) / (f64(2.0) * step)
+        # central differences of the analytic gradient over the intrinsic variables (8 at an
+        # interior node, 4 at the clamp), symmetrised, then pulled back: H_q = Jᵀ H_u J
+        h8 = mat88()
+        for k in range(8):
+            if k >= vmin and not (vmin == 3 and k == 6):
+                step = FD_STEP
+                if k < 6:
+                    step = FD_STEP * vor
+                up = u
+                up[k] = u[k] + step
+                ep, gp = bend_twist_gradient(up, t0, a10, t1, a11, mref, stiff, rest, inv_l)
+                um = u
+                um[k] = u[k] - step
+                em, gm = bend_twist_gradient(um, t0, a10, t1, a11, mref, stiff, rest, inv_l)
+                for i in range(8):
+                    h8[i, k] = (gp[i] - gm[i]) / (f64(2.0) * step)
+        for i in range(8):
+            for j in range(i + 1):
+                sym = f64(0.5) * (h8[i, j] + h8[j, i])
+                h8[i, j] = sym
+                h8[j, i] = sym
         for i in range(kmin, 11):
+            ui1, ci1, ui2, ci2 = stencil_map(i)
             for j in range(kmin, i + 1):
-                add_band(band, base + i, base + j, f64(0.5) * (h[i, j] + h[j, i]))
+                uj1, cj1, uj2, cj2 = stencil_map(j)
+                v = ci1 * cj1 * h8[ui1, uj1]
+                if uj2 >= 0:
+                    v = v + ci1 * cj2 * h8[ui1, uj2]
+                if ui2 >= 0:
+                    v = v + ci2 * cj1 * h8[ui2, uj1]
+                    if uj2 >= 0:
+                        v = v + ci2 * cj2 * h8[ui2, uj2]
+                add_band(band, base + i, base + j, v)
 
 
 @wp.kernel
