@@ -7,6 +7,7 @@ build time cold and warm.
 The N sweep is the φ = 135°, Λ = 10 cantilever; a batch holds rods with field angles and loads
 spread over φ ∈ [10°, 180°], Λ ∈ [0.5, 20] (one field per rod), relaxed together: the batch
 finishes when its slowest rod does. Times are after a warm-up (kernels loaded, graph captured).
+The largest batches are also run split into one shard per core (``relax_parallel``).
 Kernel build: a fresh process with an empty kernel cache (cold) and again with the cache filled
 (warm), timing model set-up plus the first relaxation step.
 """
@@ -102,6 +103,37 @@ def time_batch(count: int, n: int = 50) -> dict:
             "memory_bytes": warp_bytes(model, solver, state, init)}
 
 
+def time_sharded(count: int, shards: int, n: int = 50) -> dict:
+    """The same batch as :func:`time_batch`, split into ``shards`` models relaxed in threads."""
+    import warp_rods as wr
+    from warp_rods.presets import CantileverSpec, planar_field
+
+    rng = np.random.default_rng(1)
+    spec = CantileverSpec(segments=n)
+    phis, loads = np.radians(rng.uniform(10, 180, count)), rng.uniform(0.5, 20, count)
+    t0 = time.perf_counter()
+    b = wr.RodBuilder()
+    sec = spec.section()
+    for _ in range(count):
+        b.add_rod(length=spec.length, segments=n, section=sec, youngs_modulus=spec.youngs_modulus,
+                  magnetization=(0.0, 0.0, spec.magnetization))
+    models = b.finalize_shards(shards)
+    jobs, start = [], 0
+    for m in models:
+        sl = slice(start, start + m.rod_count)
+        start += m.rod_count
+        jobs.append((wr.SolverImplicit(m), m.state(), m.control(planar_field(spec, phis[sl], loads[sl]))))
+    setup = time.perf_counter() - t0
+    wr.relax_parallel([(s_, m.state(), c) for (s_, _, c), m in zip(jobs, models)], max_iterations=1)  # warm-up
+    t0 = time.perf_counter()
+    results = wr.relax_parallel(jobs)
+    wall = time.perf_counter() - t0
+    its = np.concatenate([r.iterations for r in results])
+    return {"rods": count, "segments": n, "shards": shards, "wall_time_s": wall, "rods_per_second": count / wall,
+            "setup_time_s": setup, "iterations_max": int(its.max()), "iterations_median": float(np.median(its)),
+            "converged": int(sum(np.count_nonzero(r.status_codes == 1) for r in results))}
+
+
 def plot(path, singles, batches):
     import matplotlib
 
@@ -162,6 +194,13 @@ def main(argv=None) -> int:
                 [[b["rods"], f"{b['wall_time_s']:.3f}", f"{b['rods_per_second']:.0f}", f"{b['setup_time_s']:.2f}",
                   f"{b['iterations_median']:.0f}/{b['iterations_max']}", f"{b['converged']}/{b['rods']}",
                   f"{b['memory_bytes'] / 2**20:.1f}"] for b in batches])
+    cores = os.cpu_count() or 1
+    sharded = [time_sharded(c, cores) for c in ([1024] if args.quick else [1024, 10000])] if cores > 1 else []
+    if sharded:
+        print(f"the same batches split into {cores} shards, one thread (core) each (warp_rods.relax_parallel):")
+        print_table(["rods", "shards", "time [s]", "rods/s", "converged"],
+                    [[b["rods"], b["shards"], f"{b['wall_time_s']:.3f}", f"{b['rods_per_second']:.0f}",
+                      f"{b['converged']}/{b['rods']}"] for b in sharded])
     targets = []
     one = next((s for s in singles if s["segments"] == 100), None)
     if one:
@@ -173,6 +212,7 @@ def main(argv=None) -> int:
                             f"{b['wall_time_s']:.2f} s (+ set-up {b['setup_time_s']:.2f} s)"))
     print_table(["target", "holds", "measured"], [[t, "yes" if ok else "NO", m] for t, ok, m in targets])
     write_json(args.json, {"machine": info, "kernel_build": build, "single": singles, "batch": batches,
+                           "batch_sharded": sharded,
                            "targets": [{"target": t, "holds": ok, "measured": m} for t, ok, m in targets]})
     plot(args.plot, singles, batches)
     print(f"wrote {args.plot}")

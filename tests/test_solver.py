@@ -206,3 +206,28 @@ def test_pinned_tip_stays_put():
     assert result.converged
     np.testing.assert_array_equal(state.x.numpy()[-1], x0)
     assert state.x.numpy()[15, 1] < 0.0
+
+
+def test_relax_parallel_matches_one_batch():
+    """Shards relaxed in threads (relax_parallel) give bit-for-bit the rods of one batch: the
+    per-rod arithmetic does not depend on how rods are grouped."""
+    rng = np.random.default_rng(3)
+    phis, loads = np.radians(rng.uniform(20, 180, 6)), rng.uniform(1, 15, 6)
+    spec = CantileverSpec(segments=20)
+    builder = wr.RodBuilder()
+    for _ in range(6):
+        builder.add_rod(length=spec.length, segments=20, section=spec.section(), youngs_modulus=spec.youngs_modulus,
+                        magnetization=(0, 0, spec.magnetization))
+    shards = builder.finalize_shards(2)
+    assert [m.rod_count for m in shards] == [3, 3]
+    jobs = []
+    for k, m in enumerate(shards):
+        control = m.control(planar_field(spec, phis[3 * k:3 * k + 3], loads[3 * k:3 * k + 3]))
+        jobs.append((wr.SolverImplicit(m), m.state(), control))
+    results = wr.relax_parallel(jobs)
+    assert all(r.converged for r in results)
+    whole, state, control, result = relax_planar(spec, phis, loads)
+    x = state.x.numpy()
+    np.testing.assert_array_equal(np.concatenate([j[1].x.numpy() for j in jobs]), x)
+    with pytest.raises(ValueError, match="one model per job"):
+        wr.relax_parallel([jobs[0], jobs[0]])

@@ -26,7 +26,7 @@ warnings.filterwarnings("ignore", message=".*detected mutated variable.*")
 from .fields import UniformField, direction  # noqa: E402
 from .model import Control, Model, RodBuilder, State  # noqa: E402
 from .sections import CircularSection, RectangularSection  # noqa: E402
-from .solvers import CONVERGED, DIVERGED, FAILED, NOT_CONVERGED, RelaxResult, SolverExplicit, SolverImplicit  # noqa: E402
+from .solvers import CONVERGED, DIVERGED, FAILED, NOT_CONVERGED, RelaxResult, SolverExplicit, SolverImplicit, relax_parallel  # noqa: E402
 
 __all__ = [
     "CircularSection",
@@ -39,6 +39,7 @@ __all__ = [
     "direction",
     "SolverImplicit",
     "SolverExplicit",
+    "relax_parallel",
     "RelaxResult",
     "CONVERGED",
     "NOT_CONVERGED",

@@ -244,6 +244,18 @@ class RodBuilder:
         )
         return len(self._rods) - 1
 
+    def finalize_shards(self, shards: int, device: str = "cpu") -> list[Model]:
+        """Split the rods, in order, into ``shards`` models of nearly equal size (for
+        :func:`warp_rods.solvers.parallel.relax_parallel`, one CPU thread per shard)."""
+        device = check_device(device)
+        shards = check_int_at_least("shards", shards, 1)
+        if not self._rods:
+            raise ValueError("RodBuilder has no rods: call add_rod() first")
+        if shards > len(self._rods):
+            raise ValueError(f"shards must be in [1, {len(self._rods)}] (the rod count), got {shards}")
+        bounds = np.linspace(0, len(self._rods), shards + 1).round().astype(int)
+        return [Model(self._rods[a:b], self.gravity, device) for a, b in zip(bounds[:-1], bounds[1:])]
+
     def finalize(self, device: str = "cpu") -> Model:
         """Build the :class:`Model` on ``device`` (e.g. ``"cpu"``, ``"cuda:0"``)."""
         device = check_device(device)

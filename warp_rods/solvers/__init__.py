@@ -2,6 +2,7 @@
 
 from .explicit import SolverExplicit
 from .implicit import SolverImplicit
+from .parallel import relax_parallel
 from .result import CONVERGED, DIVERGED, FAILED, NOT_CONVERGED, STATUS_NAMES, RelaxResult
 
-__all__ = ["SolverImplicit", "SolverExplicit", "RelaxResult", "CONVERGED", "NOT_CONVERGED", "DIVERGED", "FAILED", "STATUS_NAMES"]
+__all__ = ["SolverImplicit", "SolverExplicit", "relax_parallel", "RelaxResult", "CONVERGED", "NOT_CONVERGED", "DIVERGED", "FAILED", "STATUS_NAMES"]
