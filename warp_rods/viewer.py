@@ -93,6 +93,9 @@ class ViewerViser:
         self.frames = 0
         sc = self.server.scene
         sc.set_up_direction("+z")
+        cam = self.server.initial_camera
+        cam.look_at = (0.4, 0.0, 0.0)
+        cam.position = (0.4, -1.6, 1.0)
         sc.add_grid("/grid", width=2.0, height=2.0, cell_size=0.1, section_size=0.5, plane="xy")
         for r in range(model.rod_count):
             f = model.base_frame_np[r]
@@ -151,11 +154,11 @@ class ViewerViser:
         norm = float(np.linalg.norm(b))
         if norm == 0.0:
             return
-        start = np.array([-0.3, -0.3, 0.0])
-        seg = np.stack([start, start + 0.25 * b / norm])[None, :, :]
-        sc.add_arrows("/field/B", seg, colors=(40, 90, 220), shaft_radius=0.006, head_radius=0.015,
-                      head_length=0.04)
-        sc.add_label("/field/label", f"B = {norm * 1e3:.3g} mT", position=tuple(start + 0.27 * b / norm))
+        start = np.array([-0.35, -0.35, 0.0])
+        seg = np.stack([start, start + 0.3 * b / norm])[None, :, :]
+        sc.add_arrows("/field/B", seg, colors=(40, 90, 220), shaft_radius=0.012, head_radius=0.03,
+                      head_length=0.07)
+        sc.add_label("/field/label", f"B = {norm * 1e3:.3g} mT", position=tuple(start + 0.33 * b / norm))
 
     def close(self) -> None:
         self.server.stop()
