@@ -58,13 +58,13 @@ def kernel_build_times() -> dict:
     return out
 
 
-def time_single(n: int) -> dict:
+def time_single(n: int, device: str = "cpu") -> dict:
     import warp_rods as wr
     from warp_rods.presets import CantileverSpec, cantilever_model, planar_field
 
     spec = CantileverSpec(segments=n)
-    model = cantilever_model(spec)
-    control = model.control(planar_field(spec, math.radians(135), 10.0))
+    model = cantilever_model(spec, device=device)
+    control = model.control(planar_field(spec, math.radians(135), 10.0, device))
     solver = wr.SolverImplicit(model)
     init, state = model.state(), model.state()
     solver.relax(state, control)
@@ -80,15 +80,16 @@ def time_single(n: int) -> dict:
             "memory_bytes": warp_bytes(model, solver, state, init)}
 
 
-def time_batch(count: int, n: int = 50) -> dict:
+def time_batch(count: int, n: int = 50, device: str = "cpu") -> dict:
     import warp_rods as wr
     from warp_rods.presets import CantileverSpec, cantilever_model, planar_field
 
     rng = np.random.default_rng(1)
     spec = CantileverSpec(segments=n)
     t0 = time.perf_counter()
-    model = cantilever_model(spec, rod_count=count)
-    control = model.control(planar_field(spec, np.radians(rng.uniform(10, 180, count)), rng.uniform(0.5, 20, count)))
+    model = cantilever_model(spec, rod_count=count, device=device)
+    control = model.control(planar_field(spec, np.radians(rng.uniform(10, 180, count)), rng.uniform(0.5, 20, count),
+                                         device))
     solver = wr.SolverImplicit(model)
     setup = time.perf_counter() - t0
     init, state = model.state(), model.state()
@@ -170,6 +171,7 @@ def plot(path, singles, batches):
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true")
+    p.add_argument("--device", default="cpu", help='Warp device for the N and batch sweeps, e.g. "cuda:0"')
     p.add_argument("--json", default=os.path.join(RESULTS, "scaling.json"))
     p.add_argument("--plot", default=os.path.join(RESULTS, "scaling.png"))
     args = p.parse_args(argv)
@@ -181,20 +183,21 @@ def main(argv=None) -> int:
 
     build = kernel_build_times()
     info = machine_info()
+    info["device"] = args.device
     print(f"machine: {info.get('cpu', '?')}, {info['cpu_count']} cores; warp {info['warp']}")
     print(f"kernel build (N = 20 cantilever set-up + first step): cold {build['cold']['build_and_first_step_s']:.2f} s, "
           f"warm {build['warm']['build_and_first_step_s']:.3f} s; import {build['warm']['import_s']:.2f} s")
-    singles = [time_single(n) for n in tqdm(segs, desc="N sweep", unit="N")]
+    singles = [time_single(n, args.device) for n in tqdm(segs, desc="N sweep", unit="N")]
     print_table(["N", "time [ms]", "iterations", "per iteration [ms]", "residual", "memory [kB]"],
                 [[s["segments"], f"{s['wall_time_s'] * 1e3:.2f}", s["iterations"],
                   f"{s['time_per_iteration_s'] * 1e3:.3f}", f"{s['residual']:.1e}", f"{s['memory_bytes'] / 1024:.0f}"]
                  for s in singles])
-    batches = [time_batch(c) for c in tqdm(sizes, desc="batch sweep", unit="batch")]
+    batches = [time_batch(c, device=args.device) for c in tqdm(sizes, desc="batch sweep", unit="batch")]
     print_table(["rods", "time [s]", "rods/s", "set-up [s]", "iterations (median/max)", "converged", "memory [MB]"],
                 [[b["rods"], f"{b['wall_time_s']:.3f}", f"{b['rods_per_second']:.0f}", f"{b['setup_time_s']:.2f}",
                   f"{b['iterations_median']:.0f}/{b['iterations_max']}", f"{b['converged']}/{b['rods']}",
                   f"{b['memory_bytes'] / 2**20:.1f}"] for b in batches])
-    cores = os.cpu_count() or 1
+    cores = (os.cpu_count() or 1) if args.device == "cpu" else 1  # threads help CPU kernels only
     sharded = [time_sharded(c, cores) for c in ([1024] if args.quick else [1024, 10000])] if cores > 1 else []
     if sharded:
         print(f"the same batches split into {cores} shards, one thread (core) each (warp_rods.relax_parallel):")
