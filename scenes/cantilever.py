@@ -44,6 +44,9 @@ def build_parser():
     s.add_argument("--load", type=float, default=None, help="dimensionless load Lambda = M|B|A L^2/(E I)")
     s.add_argument("--field-mt", type=float, default=None, help="field strength |B| [mT]")
     add_magnet_arguments(p)
+    p.add_argument("--solver", choices=("implicit", "explicit"), default="implicit",
+                   help="implicit damped Newton (default) or the explicit FIRE baseline")
+    p.add_argument("--max-steps", type=int, default=2_000_000, help="cap on explicit time steps")
     return p
 
 
@@ -146,12 +149,16 @@ def main(argv=None) -> int:
             raise ValueError("--torque-only applies to a magnet (--magnet-*); a uniform field has no body force")
         control = model.control(wr.UniformField(b_vec, model.rod_count, device))
         terms = None
-    solver = wr.SolverImplicit(model, terms, tolerance=args.tolerance, max_iterations=args.max_iterations)
-    solver.relax(model.state(), control, max_iterations=1)  # builds (or loads) every kernel
+    if args.solver == "implicit":
+        solver = wr.SolverImplicit(model, terms, tolerance=args.tolerance, max_iterations=args.max_iterations)
+        solver.relax(model.state(), control, max_iterations=1)  # builds (or loads) every kernel
+    else:
+        solver = wr.SolverExplicit(model, terms, tolerance=args.tolerance, max_steps=args.max_steps)
+        solver.relax(model.state(), control, max_steps=1)
     build_time = time.perf_counter() - t0
 
     state = model.state()
-    result = solver.relax(state, control)
+    result = solver.relax(state, control, progress=not args.quiet and args.solver == "explicit")
     L = spec.length
     line = analysis.centerline(model, state) / L
     tip = line[-1]
@@ -179,6 +186,7 @@ def main(argv=None) -> int:
         "residual": float(result.residual[0]),
         "tolerance": float(result.tolerance[0]),
         "iterations": int(result.iterations[0]),
+        "solver": args.solver,
         "solve_time_s": result.solve_time_s,
         "build_time_s": build_time,
         "segments": spec.segments,

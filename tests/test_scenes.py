@@ -96,3 +96,14 @@ def test_cantilever_with_a_magnet_keeps_the_keys(tmp_path):
     d2 = json.loads(out2.read_text())
     assert d2["converged"]
     assert math.hypot(*d2["base_reaction"]["force"]) < 1e-9 * math.hypot(*f) + 1e-15
+
+
+def test_cantilever_explicit_solver_agrees(tmp_path):
+    """--solver explicit (FIRE) relaxes the same discretisation: same tip to ~1e-7 L."""
+    a, b = tmp_path / "i.json", tmp_path / "e.json"
+    common = ["--segments", "12", "--phi-deg", "100", "--load", "4", "--quiet"]
+    assert cantilever.main([*common, "--json", str(a)]) == 0
+    assert cantilever.main([*common, "--solver", "explicit", "--json", str(b)]) == 0
+    da, db = json.loads(a.read_text()), json.loads(b.read_text())
+    assert db["solver"] == "explicit" and db["iterations"] > 100 * da["iterations"]
+    assert math.dist(da["tip_position_over_L"], db["tip_position_over_L"]) < 1e-6
