@@ -231,3 +231,31 @@ def test_relax_parallel_matches_one_batch():
     np.testing.assert_array_equal(np.concatenate([j[1].x.numpy() for j in jobs]), x)
     with pytest.raises(ValueError, match="one model per job"):
         wr.relax_parallel([jobs[0], jobs[0]])
+
+
+def test_heterogeneous_batch_matches_single_solves():
+    """One model holding rods with different N, sections, moduli, magnetisations, rest curvature
+    and fields: each rod's equilibrium equals its own single-rod solve (to 1e-10 L)."""
+    rods = [
+        dict(length=0.02, segments=15, section=wr.CircularSection(0.3e-3), youngs_modulus=1e6,
+             magnetization=(0, 0, 1e5)),
+        dict(length=0.03, segments=28, section=wr.RectangularSection(1e-3, 0.4e-3), youngs_modulus=3e6,
+             magnetization=(2e4, 0, 8e4), rest_curvature=(0.0, 20.0)),
+        dict(length=0.015, segments=9, section=wr.CircularSection(0.2e-3), youngs_modulus=5e5,
+             magnetization=(0, 1e5, 0), clamped=True),
+    ]
+    fields = np.array([[0.0, 4e-3, 1e-3], [-2e-3, 1e-3, 3e-3], [1e-3, 0.0, -5e-3]])
+    b = wr.RodBuilder()
+    for r in rods:
+        b.add_rod(**r)
+    model = b.finalize()
+    state = model.state()
+    result = wr.SolverImplicit(model).relax(state, model.control(wr.UniformField(fields, 3)))
+    assert result.converged, result.summary()
+    for k, r in enumerate(rods):
+        b1 = wr.RodBuilder()
+        b1.add_rod(**r)
+        m1 = b1.finalize()
+        s1 = m1.state()
+        assert wr.SolverImplicit(m1).relax(s1, m1.control(wr.UniformField(fields[k]))).converged
+        np.testing.assert_allclose(state.x.numpy()[model.rod_slice(k)], s1.x.numpy(), atol=1e-10 * r["length"])

@@ -364,8 +364,9 @@ class Model:
         self.rod_force_scale = wp.array(ei_min / lengths**2, dtype=f64, device=dev)
         self.rod_moment_scale = wp.array(ei_min / lengths, dtype=f64, device=dev)
         self.rod_stiffness_ratio = wp.array(self.rod_stiffness_ratio_np, dtype=f64, device=dev)
-        # Diagonal "damping" metric of the implicit pseudo-time stepping, from bending only
-        # (E·I/h³ for positions, G·J/h for twists) so the step never depends on E·A.
+        # Diagonal "damping" metric of the implicit pseudo-time stepping, from bending and twist
+        # only (E·I/(L²h) per position, G·J·h/L² per twist: the lowest modes' stiffness shared
+        # out over the DOFs) so the step never depends on E·A.
         self.rod_damping_position = wp.array(ei_min / (lengths**2 * h), dtype=f64, device=dev)
         self.rod_damping_twist = wp.array(gj * h / lengths**2, dtype=f64, device=dev)
         self.rod_clamped = wp.array(clamped.astype(np.int32), dtype=wp.int32, device=dev)

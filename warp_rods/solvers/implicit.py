@@ -4,8 +4,10 @@ Newton's method near equilibrium.
 Each iteration takes one backward-Euler step of the overdamped flow D q̇ = −∇E(q), linearised
 about the current state (pseudo-transient continuation):
 
-    (H + μ D) δ = −g,      μ = 1/Δτ (inverse pseudo-time step, dimensionless: D carries E·I/h³
-                           for positions and G·J/h for twists, so nothing scales with E·A)
+    (H + μ D) δ = −g,      μ = 1/Δτ (inverse pseudo-time step, dimensionless: D carries
+                           E·I/(L²h) per position and G·J·h/L² per twist — the stiffness of the
+                           rod's lowest modes shared out over its DOFs — so nothing scales with
+                           E·A, and μ0 = 0.01 is a step the slowest mode can take)
 
 and accepts it when the energy decreases as the quadratic model predicts (gain ratio ρ > 0,
 energy guard). The pseudo-time step grows (μ shrinks, Nielsen's rule) on success, so the method
@@ -42,6 +44,7 @@ from .base import RelaxSolver, residual_kernel
 from .result import CONVERGED, DIVERGED, FAILED, NOT_CONVERGED, RUNNING, RelaxResult, apply_base_kernel  # noqa: F401
 
 wp.set_module_options({"enable_backward": False})
+
 
 @wp.kernel
 def choose_mode_kernel(
