@@ -10,14 +10,15 @@ as a couple on the edge's two nodes and on its twist, and, where ∇B ≠ 0, the
 * ∂U/∂x̄ = −(∇B)ᵀ m                                            (force part, only if the field has a gradient)
 
 Kernels are generated per field type: a uniform field never evaluates ∇B. The Hessian is the
-symmetrised central difference of this gradient over the 7 DOFs [x_a, θ, x_b].
+symmetrised central difference of this gradient over the 7 DOFs [x_a, θ, x_b] — or, without a
+field gradient, over the 4 variables (e, θ) the energy then depends on.
 """
 
 from __future__ import annotations
 
 import warp as wp
 
-from .._types import f64, mat77, vec3, vec7
+from .._types import f64, mat44, mat77, vec3, vec7
 from ..frames import material_d1, material_d2, orthonormalize, parallel_transport
 from .assembly import add_band
 
@@ -139,18 +140,56 @@ def _kernels(field_type, with_gradient: bool, frozen: bool = False):
         if hessian != 0:
             h = mat77()
             lx = rest_length[e]
-            for k in range(7):
-                step = FD_STEP
-                if k != 3:
+            if wp.static(with_gradient):
+                # B varies with the midpoint: difference all 7 DOFs
+                for k in range(7):
+                    step = FD_STEP
+                    if k != 3:
+                        step = FD_STEP * lx
+                    qp = q
+                    qp[k] = q[k] + step
+                    ep, gp = magnetic_gradient(qp, t_old, a1_old, mag, vol, params, rod, b_fixed)
+                    qm = q
+                    qm[k] = q[k] - step
+                    em, gm = magnetic_gradient(qm, t_old, a1_old, mag, vol, params, rod, b_fixed)
+                    for i in range(7):
+                        h[i, k] = (gp[i] - gm[i]) / (f64(2.0) * step)
+            else:
+                # without a gradient the energy depends on the edge vector e = x_b − x_a and θ only:
+                # difference those 4 (moving x_b alone moves e), then H_q = Jᵀ H_e J
+                h4 = mat44()
+                for k in range(4):
+                    idx = k + 4
                     step = FD_STEP * lx
-                qp = q
-                qp[k] = q[k] + step
-                ep, gp = magnetic_gradient(qp, t_old, a1_old, mag, vol, params, rod, b_fixed)
-                qm = q
-                qm[k] = q[k] - step
-                em, gm = magnetic_gradient(qm, t_old, a1_old, mag, vol, params, rod, b_fixed)
+                    if k == 3:
+                        idx = 3
+                        step = FD_STEP
+                    qp = q
+                    qp[idx] = q[idx] + step
+                    ep, gp = magnetic_gradient(qp, t_old, a1_old, mag, vol, params, rod, b_fixed)
+                    qm = q
+                    qm[idx] = q[idx] - step
+                    em, gm = magnetic_gradient(qm, t_old, a1_old, mag, vol, params, rod, b_fixed)
+                    for i in range(3):
+                        h4[i, k] = (gp[4 + i] - gm[4 + i]) / (f64(2.0) * step)
+                    h4[3, k] = (gp[3] - gm[3]) / (f64(2.0) * step)
                 for i in range(7):
-                    h[i, k] = (gp[i] - gm[i]) / (f64(2.0) * step)
+                    ui = i - 4
+                    ci = f64(1.0)
+                    if i < 3:
+                        ui = i
+                        ci = f64(-1.0)
+                    if i == 3:
+                        ui = 3
+                    for j in range(7):
+                        uj = j - 4
+                        cj = f64(1.0)
+                        if j < 3:
+                            uj = j
+                            cj = f64(-1.0)
+                        if j == 3:
+                            uj = 3
+                        h[i, j] = ci * cj * h4[ui, uj]
             for i in range(7):
                 for j in range(i + 1):
                     add_band(band, base + i, base + j, f64(0.5) * (h[i, j] + h[j, i]))
