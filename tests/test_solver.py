@@ -259,3 +259,53 @@ def test_heterogeneous_batch_matches_single_solves():
         s1 = m1.state()
         assert wr.SolverImplicit(m1).relax(s1, m1.control(wr.UniformField(fields[k]))).converged
         np.testing.assert_allclose(state.x.numpy()[model.rod_slice(k)], s1.x.numpy(), atol=1e-10 * r["length"])
+
+
+def test_free_rod_aligns_without_drifting():
+    """An unclamped axially magnetised rod in a uniform field: no net force, so it turns to align
+    with B about a fixed centroid (the re-centred retraction; 1e-9 L)."""
+    b = wr.RodBuilder()
+    b.add_rod(length=0.02, segments=20, section=wr.CircularSection(0.3e-3), youngs_modulus=1e6,
+              magnetization=(0, 0, 1e5), clamped=False)
+    model = b.finalize()
+    state = model.state()
+    c0 = state.x.numpy().mean(axis=0).copy()
+    result = wr.SolverImplicit(model).relax(state, model.control(wr.UniformField([0.0, 5e-3, 0.0])))
+    assert result.converged
+    x = state.x.numpy()
+    assert np.linalg.norm(x.mean(axis=0) - c0) < 1e-9 * 0.02
+    np.testing.assert_allclose(np.abs(state.tangent.numpy()[:, 1]), 1.0, atol=1e-8)
+
+
+def test_graph_is_recorded_again_when_terms_change():
+    """Changing solver.terms (or the control) must not replay a stale graph."""
+    spec = CantileverSpec(segments=20)
+    model = cantilever_model(spec)
+    control = model.control(planar_field(spec, math.radians(135), 10.0))
+    solver = wr.SolverImplicit(model)
+    state = model.state()
+    assert solver.relax(state, control).converged
+    bent = state.x.numpy()[-1].copy()
+    from warp_rods.terms.bend_twist import BendTwistTerm
+    from warp_rods.terms.stretch import StretchTerm
+
+    solver.terms = [StretchTerm(), BendTwistTerm()]  # no field any more: the rod must straighten
+    result = solver.relax(state, control)
+    assert result.converged
+    np.testing.assert_allclose(state.x.numpy()[-1], [spec.length, 0.0, 0.0], atol=1e-9 * spec.length)
+    assert np.linalg.norm(bent - state.x.numpy()[-1]) > 0.1 * spec.length
+
+
+def test_field_on_another_device_is_refused():
+    import warp as wp
+
+    model = cantilever_model(CantileverSpec(segments=5))
+
+    class OtherDevice:
+        rod_count = 1
+        device = "cuda:0"
+
+    if any(d.alias.startswith("cuda") for d in wp.get_devices()):
+        pytest.skip("a CUDA device exists here")
+    with pytest.raises(ValueError, match="device"):
+        model.control(OtherDevice())

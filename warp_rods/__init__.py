@@ -8,7 +8,7 @@ Model / State / Control / Solver::
               youngs_modulus=909e3, magnetization=(0, 0, 144e3))
     model = b.finalize("cpu")
     state = model.state()
-    control = model.control(wr.UniformField([0.0, 0.01, 0.0], model.rod_count))
+    control = model.control(wr.UniformField([0.0, 0.01, 0.0], model.rod_count, model.device))
     result = wr.SolverImplicit(model).relax(state, control)
 
 SI units throughout (m, T, A/m, Pa, kg/m³, s). See docs/conventions.md for frames and signs.

@@ -83,10 +83,9 @@ def base_reaction(model, state, control, terms=None, rod: int = 0) -> dict[str, 
     """Force [N] and moment [N·m] (about the base point, world frame) the clamp exerts on the rod.
 
     At equilibrium the clamp balances every other load, so the reaction is minus the total
-    applied external load: for the force, R = ∂E/∂x_0 summed over the clamp node's DOF (the
-    internal force the rest of the rod exerts on node 0, reversed); for the moment, the balance
-    of moments about the base, M = −Σ_i (x_i − x_0) × f_i^ext − Σ_j τ_j^ext, with the external
-    forces and torques taken from the non-elastic terms (magnetic, gravity).
+    applied external load: R = −Σ_i f_i^ext and M = −Σ_i (x_i − x_0) × f_i^ext − Σ_j τ_j^ext t_j
+    (moments about the base), with the external nodal forces and twisting moments taken from the
+    gradient of the non-elastic terms (magnetic, gravity).
     """
     from .checks import evaluate
     from .terms.bend_twist import BendTwistTerm

@@ -16,7 +16,7 @@ import numpy as np
 import warp as wp
 
 from ._types import f64, mat33, vec3
-from .validation import check_finite
+from .validation import check_finite, check_nonnegative
 
 wp.set_module_options({"enable_backward": False})
 
@@ -63,8 +63,7 @@ class UniformField:
     def from_angle(magnitude: float, phi: float, rod_count: int = 1, device: str = "cpu") -> "UniformField":
         """Field of ``magnitude`` [T] in the xy-plane at angle ``phi`` [rad] from +x."""
         check_finite("phi", phi)
-        if magnitude < 0.0 or not math.isfinite(magnitude):
-            raise ValueError(f"magnitude must be finite and >= 0 T, got {magnitude!r}")
+        magnitude = check_nonnegative("magnitude", magnitude, "T")
         return UniformField([magnitude * math.cos(phi), magnitude * math.sin(phi), 0.0], rod_count, device)
 
 

@@ -789,8 +789,9 @@ class MagneticTorqueTerm:
     """Torque-only magnetic model (no body force) for any field, uniform or not.
 
     With the force dropped, −∂U/∂q is no longer the gradient of U = −Σ V m·B(x̄): the torque-only
-    model is not conservative, and an energy-based solver cannot accept its steps
-    (``MagneticTerm(gradient_force=False)`` stalls in a non-uniform field). This term freezes the
+    model is not conservative, and an energy-based solver cannot accept its steps (evaluated with
+    the field at the perturbed positions it stalls; ``MagneticTerm(gradient_force=False)``
+    therefore delegates to this term in non-uniform fields). This term freezes the
     field: :meth:`evaluate` samples B_j = B(x̄_j) at the current edge midpoints and then works
     with E = −Σ_j V_j m_j(q)·B_j, whose gradient is exactly the torque-only generalised force at
     that state; :meth:`energy` (trial states, line searches) uses the same frozen B_j. Each

@@ -121,7 +121,7 @@ class RodBuilder:
         poisson_ratio: float = 0.5,
         density: float = DEFAULT_DENSITY,
         magnetization=(0.0, 0.0, 0.0),
-        base_position=(0.0, 0.0, 0.0),
+        base_position=None,
         base_frame=None,
         clamped: bool = True,
         rest_curvature=(0.0, 0.0),
@@ -141,7 +141,8 @@ class RodBuilder:
             density: ρ [kg/m³] (inertia of the dynamic solvers and gravity).
             magnetization: remanent magnetisation density [A/m] in the material frame (d1, d2, t):
                 a 3-vector for a uniform rod, or an (N, 3) array per edge (zero rows: passive edges).
-            base_position: position of node 0 (s = 0) [m], world frame.
+            base_position: position of node 0 (s = 0) [m], world frame (default: the origin, or
+                ``rest_positions[0]``).
             base_frame: 3×3 rotation with columns (d1, d2, t) of the material frame at s = 0
                 (default d1 = +y, d2 = +z, t = +x).
             clamped: clamp position and orientation (with twist) at s = 0; otherwise the end is free.
@@ -160,7 +161,7 @@ class RodBuilder:
         nu = check_range("poisson_ratio", poisson_ratio, -1.0, 0.5, low_open=True)
         rho = check_positive("density", density, "kg/m^3")
         stretch_scale = check_positive("stretch_scale", stretch_scale)
-        base = check_vector("base_position", base_position)
+        base = check_vector("base_position", (0.0, 0.0, 0.0) if base_position is None else base_position)
         frame = check_frame("base_frame", DEFAULT_BASE_FRAME if base_frame is None else base_frame)
         kappa = np.asarray(rest_curvature, dtype=float)
         if kappa.shape != (2,):
@@ -187,6 +188,16 @@ class RodBuilder:
             if abs(seg.sum() - length) > 1e-9 * length:
                 raise ValueError(f"length ({length}) must equal the arc length of rest_positions ({seg.sum()})")
             tangents = np.diff(pos, axis=0) / seg[:, None]
+            if np.dot(tangents[0], frame[:, 2]) <= -1.0 + 1e-12:
+                raise ValueError("rest_positions: the first edge points against base_frame's t; give a base_frame "
+                                 "whose third column is the rod's initial direction")
+            if n > 1 and np.min(np.einsum("ij,ij->i", tangents[:-1], tangents[1:])) <= -1.0 + 1e-12:
+                raise ValueError("rest_positions folds back on itself (two consecutive edges antiparallel)")
+            if np.any(kappa) or rest_twist != 0.0:
+                raise ValueError("rest_curvature/rest_twist are taken from rest_positions' shape; do not give both")
+            if base_position is not None and np.max(np.abs(base - pos[0])) > 1e-12 * max(1.0, np.max(np.abs(pos))):
+                raise ValueError(f"base_position {base.tolist()} must equal rest_positions[0] {pos[0].tolist()} "
+                                 "(or be omitted)")
             d1 = np.empty((n, 3))
             prev_t, prev_d1 = frame[:, 2], frame[:, 0]
             for j in range(n):
@@ -214,7 +225,12 @@ class RodBuilder:
                 f = f @ step
             rest_twist = 0.0  # already in the frames
 
-        pinned = sorted({int(k) for k in pinned_nodes})
+        pinned = []
+        for k in pinned_nodes:
+            if isinstance(k, bool) or not isinstance(k, (int, np.integer)):
+                raise ValueError(f"pinned_nodes entries must be integer node indices in [0, {n}], got {k!r}")
+            pinned.append(int(k))
+        pinned = sorted(set(pinned))
         for k in pinned:
             if not 0 <= k <= n:
                 raise ValueError(f"pinned_nodes entries must be node indices in [0, {n}], got {k}")
@@ -365,8 +381,7 @@ class Model:
         self.rod_moment_scale = wp.array(ei_min / lengths, dtype=f64, device=dev)
         self.rod_stiffness_ratio = wp.array(self.rod_stiffness_ratio_np, dtype=f64, device=dev)
         # Diagonal "damping" metric of the implicit pseudo-time stepping, from bending and twist
-        # only (E·I/(L²h) per position, G·J·h/L² per twist: the lowest modes' stiffness shared
-        # out over the DOFs) so the step never depends on E·A.
+        # only (E·I/(L²h) per position, G·J·h/L² per twist), so the step never depends on E·A.
         self.rod_damping_position = wp.array(ei_min / (lengths**2 * h), dtype=f64, device=dev)
         self.rod_damping_twist = wp.array(gj * h / lengths**2, dtype=f64, device=dev)
         self.rod_clamped = wp.array(clamped.astype(np.int32), dtype=wp.int32, device=dev)
@@ -453,7 +468,8 @@ class State:
         tangent: unit edge tangents, (edge_count,), vec3d (derived from x, kept for transport).
         ref_d1: reference director a1 of each edge (unit, ⟂ tangent), (edge_count,), vec3d.
         ref_twist: reference twist at each node [rad], (node_count,) (at the clamp: from the clamp frame).
-        v: node velocities [m/s]; theta_dot: twist rates [rad/s] (dynamic solvers only).
+        v: node velocities [m/s]; theta_dot: twist rates [rad/s] (reserved for dynamics; the
+            relaxation solvers keep their own velocities).
     """
 
     def __init__(self, model: Model):
@@ -492,11 +508,25 @@ class Control:
         self.base_tangent = wp.array(frames[:, :, 2], dtype=vec3, device=dev)
         if field is not None and getattr(field, "rod_count", model.rod_count) != model.rod_count:
             raise ValueError(f"field has {field.rod_count} rods, the model has {model.rod_count}")
+        fdev = getattr(field, "device", None)
+        if field is not None and fdev is not None:
+            try:
+                same = str(wp.get_device(fdev)) == str(wp.get_device(dev))
+            except Exception:  # an unknown or unavailable device name
+                same = False
+            if not same:
+                raise ValueError(f"field is on device {str(fdev)!r} but the model is on {dev!r}: "
+                                 "create the field with device=model.device")
 
     def set_base_pose(self, position, frame) -> None:
-        """Set the base pose of every rod: ``position`` (rod_count, 3) [m], ``frame`` (rod_count, 3, 3) columns (d1, d2, t)."""
+        """Set the base pose of every rod: ``position`` (rod_count, 3) [m], ``frame`` (rod_count, 3, 3)
+        columns (d1, d2, t). Clamped rods follow it (prescribed base motion); unclamped rods ignore it."""
         pos = np.asarray(position, dtype=float).reshape(-1, 3)
         fr = np.asarray(frame, dtype=float).reshape(-1, 3, 3)
+        n = self.base_position.shape[0]
+        if len(pos) != n or len(fr) != n:
+            raise ValueError(f"set_base_pose needs one position and one frame per rod ({n}), "
+                             f"got {len(pos)} positions and {len(fr)} frames")
         check_finite("position", pos)
         for f in fr:
             check_frame("frame", f)

@@ -14,8 +14,22 @@ def _fmt(value) -> str:
     return repr(value)
 
 
+def _as_float_array(name: str, value) -> np.ndarray:
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be numeric, got {value!r}") from None
+
+
+def _as_float(name: str, value) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+
+
 def check_finite(name: str, value) -> None:
-    arr = np.asarray(value, dtype=float)
+    arr = _as_float_array(name, value)
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite (no NaN or Inf), got {_fmt(value)}")
 
@@ -32,14 +46,14 @@ def check_positive(name: str, value, unit: str = "") -> float:
 
 
 def check_nonnegative(name: str, value, unit: str = "") -> float:
-    v = float(value)
+    v = _as_float(name, value)
     if not math.isfinite(v) or v < 0.0:
         raise ValueError(f"{name} must be finite and >= 0{(' ' + unit) if unit else ''}, got {value!r}")
     return v
 
 
 def check_range(name: str, value, low: float, high: float, *, low_open=False, high_open=False) -> float:
-    v = float(value)
+    v = _as_float(name, value)
     lo_ok = v > low if low_open else v >= low
     hi_ok = v < high if high_open else v <= high
     if not math.isfinite(v) or not (lo_ok and hi_ok):
@@ -56,11 +70,11 @@ def check_int_at_least(name: str, value, minimum: int) -> int:
 
 
 def check_vector(name: str, value, length: int = 3, *, nonzero: bool = False) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
+    arr = _as_float_array(name, value)
     if arr.shape != (length,):
         raise ValueError(f"{name} must have {length} components, got shape {arr.shape} ({_fmt(value)})")
     check_finite(name, arr)
-    if nonzero and float(np.linalg.norm(arr)) == 0.0:
+    if nonzero and float(np.max(np.abs(arr))) == 0.0:
         raise ValueError(f"{name} must have nonzero length (a direction), got {_fmt(arr)}")
     return arr
 

@@ -10,7 +10,7 @@ from .._types import f64
 from ..terms import Assembly, default_terms
 from ..terms.assembly import zero
 from ..validation import check_positive
-from .result import FAILED, NOT_CONVERGED, RUNNING, RelaxResult
+from .result import CONVERGED, FAILED, NOT_CONVERGED, RUNNING, RelaxResult
 
 wp.set_module_options({"enable_backward": False})
 
@@ -51,9 +51,10 @@ class RelaxSolver:
         terms: energy terms (default: :func:`warp_rods.terms.default_terms` for the control given
             to ``relax``: only what the model and field need).
         tolerance: residual tolerance, dimensionless (largest force / (E·I/L²), moment / (E·I/L)).
-        floor_factor: the tolerance is raised per rod to ``floor_factor·ε·max(N³, ratio·N)``, the
-            round-off floor (one ulp of the absolute positions, ≈ ε·L, moves bending forces by
-            ~ε·N³·E·I/L² and stretching forces by ~ε·ratio·N·E·I/L²; measured noise 0.3–1× these).
+        floor_factor: the tolerance is raised per rod to ``floor_factor·ε·(1 + |x_0|/L)·max(N³, ratio·N)``,
+            the round-off floor (one ulp of the absolute positions, ≈ ε·(|x_0| + L), moves bending
+            forces by ~ε·N³·E·I/L² and stretching forces by ~ε·ratio·N·E·I/L² per unit of
+            (1 + |x_0|/L); measured noise 0.3–1× these).
     """
 
     def __init__(self, model, terms=None, *, tolerance: float = 1e-8, floor_factor: float = 10.0,
@@ -61,6 +62,7 @@ class RelaxSolver:
         self.model = model
         self.terms = terms
         self.tolerance = check_positive("tolerance", tolerance)
+        floor_factor = check_positive("floor_factor", floor_factor)
         dev = model.device
         rc = model.rod_count
         self.assembly = Assembly(model)
@@ -72,12 +74,55 @@ class RelaxSolver:
         dof_rod = np.repeat(np.arange(rc, dtype=np.int32), 4 * model.rod_segments_np + 3)
         self.dof_rod = wp.array(dof_rod, dtype=wp.int32, device=dev)
         seg = model.rod_segments_np.astype(float)
-        self.tolerance_floor = floor_factor * EPS * np.maximum(seg**3, model.rod_stiffness_ratio_np * seg)
+        # one ulp of the absolute positions is ε·(|x_0| + L): a rod based far from the origin has
+        # a proportionally higher floor
+        reach = 1.0 + np.linalg.norm(model.base_position_np, axis=1) / model.rod_length_np
+        self.tolerance_floor = floor_factor * EPS * reach * np.maximum(seg**3, model.rod_stiffness_ratio_np * seg)
         self.tolerance_effective = np.maximum(self.tolerance, self.tolerance_floor)
         self._tolerance_in = wp.array(self.tolerance_effective, dtype=f64, device=dev)
         self.use_graph = use_graph
         self._graph_cache = None
         self._terms_for = None
+
+    # -- graph capture ------------------------------------------------------------------------
+    def _graph_body(self, state, control) -> None:
+        """What one graph replay does (a pseudo-time step, or a block of time steps)."""
+        raise NotImplementedError
+
+    def _graph_key(self, control) -> tuple:
+        # the objects themselves (compared by identity), not their ids: an id can be reused
+        # after an object is freed, and holding them keeps alive the arrays a graph points into
+        field = control.field
+        return (control, field, getattr(field, "params", None), tuple(self._terms(control)))
+
+    def _graph(self, control):
+        """The captured :meth:`_graph_body` on the working state for ``control``, recorded once
+        (and again whenever the control, its field, or the terms change).
+
+        A replay costs ~0.2 µs per recorded launch instead of ~10–60 µs of Python launch overhead
+        each. The body runs once uncaptured first, so every module is loaded and every lazily
+        allocated buffer exists before recording; where capture is unavailable the solver
+        launches directly.
+        """
+        if not self.use_graph:
+            return None
+        key = self._graph_key(control)
+        if self._graph_cache is not None and len(key) == len(self._graph_cache[0]) and all(
+            a is b for a, b in zip(key, self._graph_cache[0])
+        ):
+            return self._graph_cache[1]
+        work = self._work
+        self._graph_body(work, control)
+        wp.synchronize_device(self.model.device)
+        try:
+            with wp.ScopedCapture(device=self.model.device, force_module_load=False) as cap:
+                self._graph_body(work, control)
+            graph = cap.graph
+        except Exception:  # capture not supported on this device/version: launch directly
+            self.use_graph = False
+            return None
+        self._graph_cache = (key, graph)
+        return graph
 
     def _terms(self, control):
         if self.terms is not None:
@@ -104,6 +149,9 @@ class RelaxSolver:
         self.evaluate_residual(state, control)
         status = self.status.numpy().copy()
         codes = np.where(status == RUNNING, NOT_CONVERGED, status)
+        # safety net: never call a rod converged whose final residual is far above its tolerance
+        res = self.residual.numpy()
+        codes = np.where((codes == CONVERGED) & ~(res <= 10.0 * self.tolerance_effective), NOT_CONVERGED, codes)
         return RelaxResult(
             status_codes=codes,
             iterations=iterations,

@@ -25,7 +25,7 @@ import warp as wp
 from .._types import f64
 from ..linalg import MODE_STEP
 from ..terms.assembly import zero
-from ..validation import check_int_at_least, check_positive
+from ..validation import check_int_at_least, check_range
 from .base import RelaxSolver
 from .implicit import commit_kernel, retract_kernel
 from .result import CONVERGED, DIVERGED, NOT_CONVERGED, RUNNING, RelaxResult, apply_base_kernel
@@ -168,6 +168,11 @@ def fire_status_kernel(
 class SolverExplicit(RelaxSolver):
     """FIRE-damped explicit dynamics to rest (baseline).
 
+    "Converged" means *stationary*: FIRE stops at any point where the residual is below the
+    tolerance, saddles included (e.g. the straight rod in an exactly antiparallel field above
+    Λ_cr). :class:`~warp_rods.solvers.SolverImplicit` checks stability and leaves saddles; for a
+    FIRE result, check :func:`warp_rods.stability.smallest_eigenvalue`.
+
     Args:
         model: the model; ``terms`` as for :class:`~warp_rods.solvers.SolverImplicit`.
         tolerance: the same dimensionless residual test as the implicit solver.
@@ -182,7 +187,7 @@ class SolverExplicit(RelaxSolver):
                  use_graph: bool = True):
         super().__init__(model, terms, tolerance=tolerance, floor_factor=floor_factor, use_graph=use_graph)
         self.max_steps = check_int_at_least("max_steps", max_steps, 1)
-        self.safety = check_positive("safety", safety)
+        self.safety = check_range("safety", safety, 0.0, 1.0, low_open=True)
         self.steps_per_check = check_int_at_least("steps_per_check", steps_per_check, 1)
         dev = model.device
         rc = model.rod_count
@@ -248,6 +253,9 @@ class SolverExplicit(RelaxSolver):
         wp.launch(fire_status_kernel, dim=self.model.rod_count, inputs=[self.residual, self._tolerance_in],
                   outputs=[self.status, self.active, self.steps, self.steps_per_check], device=self.model.device)
 
+    def _graph_body(self, state, control) -> None:
+        self._block(state, control)
+
     def _block(self, state, control) -> None:
         for _ in range(self.steps_per_check):
             self.step(state, control)
@@ -260,6 +268,8 @@ class SolverExplicit(RelaxSolver):
         t0 = time.perf_counter()
         work = self._work
         work.assign(state)
+        graph = self._graph(control)  # recorded (after an uncaptured warm-up) before the resets below
+        work.assign(state)
         wp.launch(apply_base_kernel, dim=m.rod_count,
                   inputs=[control.base_position, control.base_d1, control.base_tangent, m.rod_node_start,
                           m.rod_edge_start, m.rod_clamped, m.rod_segments, work.tangent, work.ref_d1],
@@ -271,19 +281,6 @@ class SolverExplicit(RelaxSolver):
         self.positive_steps.zero_()
         self.alpha.fill_(0.1)
         self.dt.assign(0.1 * self.dt_max_np)
-        graph = None
-        key = (id(control), id(control.field))
-        if self.use_graph:
-            if self._graph_cache is not None and self._graph_cache[0] == key:
-                graph = self._graph_cache[1]
-            else:
-                try:
-                    with wp.ScopedCapture(device=m.device) as cap:
-                        self._block(work, control)
-                    graph = cap.graph
-                    self._graph_cache = (key, graph)
-                except Exception:
-                    self.use_graph = False
         bar = None
         if progress:
             from tqdm import tqdm

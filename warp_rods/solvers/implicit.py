@@ -4,10 +4,9 @@ Newton's method near equilibrium.
 Each iteration takes one backward-Euler step of the overdamped flow D q̇ = −∇E(q), linearised
 about the current state (pseudo-transient continuation):
 
-    (H + μ D) δ = −g,      μ = 1/Δτ (inverse pseudo-time step, dimensionless: D carries
-                           E·I/(L²h) per position and G·J·h/L² per twist — the stiffness of the
-                           rod's lowest modes shared out over its DOFs — so nothing scales with
-                           E·A, and μ0 = 0.01 is a step the slowest mode can take)
+    (H + μ D) δ = −g,      μ = 1/Δτ (inverse pseudo-time step, dimensionless: D is diagonal,
+                           E·I/(L²h) per position and G·J·h/L² per twist, built from bending and
+                           twist stiffness only, so nothing scales with E·A; μ0 = 0.01)
 
 and accepts it when the energy decreases as the quadratic model predicts (gain ratio ρ > 0,
 energy guard). The pseudo-time step grows (μ shrinks, Nielsen's rule) on success, so the method
@@ -115,7 +114,7 @@ def retract_kernel(
         ev = xb - xa
         l = wp.length(ev)
         t = tangent[e]
-        if lin == 0:
+        if lin != 1:
             de = db - vec3(delta[dj], delta[dj + 1], delta[dj + 2]) * a
             lnew = l + wp.dot(t, de)
             if lnew < f64(0.5) * l:
@@ -136,6 +135,16 @@ def retract_kernel(
         a1_prev = a1n
         xn = xnew
     ref_twist_out[ns + n] = ref_twist[ns + n]
+    if lin == 2:
+        # a rod with no fixed DOF: the chain from node 0 turns a large linearised rotation into a
+        # spurious translation; put the centroid where the linear update puts it
+        shift = vec3()
+        for k in range(n + 1):
+            dk = ds + 4 * k
+            shift = shift + x[ns + k] + vec3(delta[dk], delta[dk + 1], delta[dk + 2]) * a - x_out[ns + k]
+        shift = shift / f64(n + 1)
+        for k in range(n + 1):
+            x_out[ns + k] = x_out[ns + k] + shift
 
 
 @wp.kernel
@@ -332,8 +341,9 @@ class SolverImplicit(RelaxSolver):
             the default factor 10 sits 8–32× above it).
         max_iterations: cap on pseudo-time steps; rods still running end NOT_CONVERGED.
         mu0: initial inverse pseudo-time step (dimensionless).
-        retraction: use the length-preserving edge update (default True; rods with pinned
-            interior nodes use the plain update).
+        retraction: use the length-preserving edge update (default True; rods with a pinned node
+            other than node 0 use the plain update, rods with no fixed DOF keep the centroid of the
+            plain update).
 
     Order: the pseudo-time integration is backward Euler (first order in pseudo time, which does
     not matter at rest); the converged state is the exact discrete equilibrium.
@@ -368,8 +378,14 @@ class SolverImplicit(RelaxSolver):
         self.mode, self.accepted = z(wp.int32), z(wp.int32)
         self.negative_pivots, self.most_negative = z(wp.int32), z(wp.int32)
         self.rod_iterations, self.escapes = z(wp.int32), z(wp.int32)
-        pins_interior = np.array([any(k > 0 for k in spec.pinned) for spec in model._specs], dtype=np.int32)
-        lin = np.ones(rc, dtype=np.int32) if not retraction else pins_interior
+        # position update per rod: 0 retraction chained from a fixed node 0, 1 plain linear update
+        # (pins beyond node 0 would be moved by the chain), 2 retraction re-centred (no fixed DOF)
+        lin = np.zeros(rc, dtype=np.int32)
+        for r, spec in enumerate(model._specs):
+            if not retraction or any(k > 0 for k in spec.pinned):
+                lin[r] = 1
+            elif not spec.clamped and 0 not in spec.pinned:
+                lin[r] = 2
         self.linear_update = wp.array(lin, dtype=wp.int32, device=dev)
 
     # -- pieces of one iteration ------------------------------------------------------------
@@ -437,30 +453,8 @@ class SolverImplicit(RelaxSolver):
         wp.launch(status_active_kernel, dim=m.rod_count, inputs=[self.status], outputs=[self.active], device=dev)
 
     # -- driver -------------------------------------------------------------------------------
-    def _graph(self, control):
-        """The captured step() on the solver's working state for ``control`` (recorded once).
-
-        Replaying a graph costs ~0.2 µs per recorded launch instead of ~10–60 µs of Python
-        launch overhead each; falls back to plain launches where capture is unavailable.
-        """
-        key = (id(control), id(control.field), id(getattr(control.field, "params", None)))
-        if not self.use_graph:
-            return None
-        if self._graph_cache is not None and self._graph_cache[0] == key:
-            return self._graph_cache[1]
-        work = self._work
-        # run once uncaptured so every module is loaded before recording
-        self.step(work, control)
-        wp.synchronize_device(self.model.device)
-        try:
-            with wp.ScopedCapture(device=self.model.device, force_module_load=False) as cap:
-                self.step(work, control)
-            graph = cap.graph
-        except Exception:  # capture not supported on this device/version: launch directly
-            self.use_graph = False
-            return None
-        self._graph_cache = (key, graph)
-        return graph
+    def _graph_body(self, state, control) -> None:
+        self.step(state, control)
 
     def relax(self, state, control, *, max_iterations: int | None = None, check_every: int = 1,
               progress: bool = False) -> RelaxResult:

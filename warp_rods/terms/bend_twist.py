@@ -255,6 +255,11 @@ def bend_twist_eval_kernel(
     inv_l = f64(1.0) / vor
     u = to_intrinsic(q)
     en, g8 = bend_twist_gradient(u, t0, a10, t1, a11, mref, stiff, rest, inv_l)
+    if kind == NODE_CLAMP:
+        # the clamp's e_a and θ_a are data, not functions of the DOFs: drop them before the pull-back
+        for k in range(3):
+            g8[k] = f64(0.0)
+        g8[6] = f64(0.0)
     g = to_stencil(g8)
     wp.atomic_add(energy, rod, en)
     wp.atomic_add(energy_abs, rod, en)
@@ -286,6 +291,8 @@ def bend_twist_eval_kernel(
         for i in range(8):
             for j in range(i + 1):
                 sym = f64(0.5) * (h8[i, j] + h8[j, i])
+                if vmin == 3 and (i < 3 or i == 6 or j < 3 or j == 6):
+                    sym = f64(0.0)  # clamp: no rows or columns for its fixed e_a, θ_a
                 h8[i, j] = sym
                 h8[j, i] = sym
         for i in range(kmin, 11):
