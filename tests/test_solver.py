@@ -278,13 +278,17 @@ def test_free_rod_aligns_without_drifting():
 
 
 def test_graph_is_recorded_again_when_terms_change():
-    """Changing solver.terms (or the control) must not replay a stale graph."""
+    """Relaxing again replays the recorded graph; changing solver.terms (or the control) records a
+    new one instead of replaying a stale graph."""
     spec = CantileverSpec(segments=20)
     model = cantilever_model(spec)
     control = model.control(planar_field(spec, math.radians(135), 10.0))
     solver = wr.SolverImplicit(model)
     state = model.state()
     assert solver.relax(state, control).converged
+    graph = solver._graph_cache[1]
+    assert solver.relax(state, control).converged
+    assert solver._graph_cache[1] is graph  # the same control and terms replay the recorded graph
     bent = state.x.numpy()[-1].copy()
     from warp_rods.terms.bend_twist import BendTwistTerm
     from warp_rods.terms.stretch import StretchTerm

@@ -93,7 +93,7 @@ class RelaxSolver:
         # the objects themselves (compared by identity), not their ids: an id can be reused
         # after an object is freed, and holding them keeps alive the arrays a graph points into
         field = control.field
-        return (control, field, getattr(field, "params", None), tuple(self._terms(control)))
+        return (control, field, getattr(field, "params", None), *self._terms(control))
 
     def _graph(self, control):
         """The captured :meth:`_graph_body` on the working state for ``control``, recorded once

@@ -255,12 +255,10 @@ def bend_twist_eval_kernel(
     inv_l = f64(1.0) / vor
     u = to_intrinsic(q)
     en, g8 = bend_twist_gradient(u, t0, a10, t1, a11, mref, stiff, rest, inv_l)
-    if kind == NODE_CLAMP:
-        # the clamp's e_a and θ_a are data, not functions of the DOFs: drop them before the pull-back
-        for k in range(3):
-            g8[k] = f64(0.0)
-        g8[6] = f64(0.0)
     g = to_stencil(g8)
+    if kind == NODE_CLAMP:
+        # the clamp's e_a and θ_a are data, not functions of the DOFs: pull back only e_b, θ_b
+        g = to_stencil(vec8(f64(0.0), f64(0.0), f64(0.0), g8[3], g8[4], g8[5], f64(0.0), g8[7]))
     wp.atomic_add(energy, rod, en)
     wp.atomic_add(energy_abs, rod, en)
     base = node_dof[n] - 4
