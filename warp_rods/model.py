@@ -306,6 +306,7 @@ class Model:
         node_start = np.concatenate([[0], np.cumsum(seg + 1)[:-1]]).astype(np.int32)
         edge_start = np.concatenate([[0], np.cumsum(seg)[:-1]]).astype(np.int32)
         dof_start = np.concatenate([[0], np.cumsum(4 * seg + 3)[:-1]]).astype(np.int32)
+        self._node_start_np, self._edge_start_np = node_start, edge_start
         self.node_count = int(np.sum(seg + 1))
         self.edge_count = int(np.sum(seg))
         self.dof_count = int(np.sum(4 * seg + 3))
@@ -451,11 +452,13 @@ class Model:
 
     # -- helpers --------------------------------------------------------------------------
     def rod_slice(self, rod: int) -> slice:
-        s = int(self.rod_node_start.numpy()[rod])
+        """Node range of ``rod`` in the per-node arrays (host-side offsets: no device copy)."""
+        s = int(self._node_start_np[rod])
         return slice(s, s + int(self.rod_segments_np[rod]) + 1)
 
     def edge_slice(self, rod: int) -> slice:
-        s = int(self.rod_edge_start.numpy()[rod])
+        """Edge range of ``rod`` in the per-edge arrays."""
+        s = int(self._edge_start_np[rod])
         return slice(s, s + int(self.rod_segments_np[rod]))
 
 
@@ -475,7 +478,6 @@ class State:
     def __init__(self, model: Model):
         dev = model.device
         r = model._rest
-        self.model_node_count = model.node_count
         self.x = wp.array(r["x"], dtype=vec3, device=dev)
         self.theta = wp.array(r["theta"], dtype=f64, device=dev)
         self.tangent = wp.array(r["t"], dtype=vec3, device=dev)
