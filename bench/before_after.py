@@ -24,7 +24,7 @@ import numpy as np
 import warp as wp
 wp.config.log_level = 0
 import warp_rods as wr
-from warp_rods.presets import CantileverSpec, cantilever_model, planar_field
+from warp_rods.rod.presets import CantileverSpec, cantilever_model, planar_field
 import analytic
 ref = float(analytic.tip_angle(math.radians(135.0), 10.0))
 for n in [int(a) for a in sys.argv[1:]]:

@@ -20,7 +20,7 @@ import time
 
 def wall_table(device: str) -> list[dict]:
     from scenes.wall_contact import run
-    from warp_rods.presets import CantileverSpec
+    from warp_rods.rod.presets import CantileverSpec
 
     rows = []
     for phi_deg, load, wall in ((90.0, 5.0, 0.5), (60.0, 20.0, 0.3)):

@@ -47,7 +47,7 @@ def reference(phi, load):
 
 def run_ours(kind, phi, load, n, ref, max_steps):
     import warp_rods as wr
-    from warp_rods.presets import CantileverSpec, cantilever_model, planar_field
+    from warp_rods.rod.presets import CantileverSpec, cantilever_model, planar_field
 
     spec = CantileverSpec(segments=n)
     t0 = time.perf_counter()
@@ -89,7 +89,7 @@ def run_ours(kind, phi, load, n, ref, max_steps):
 
 def warm_resolve(solver, model, control, state, spec, phi, load):
     """Re-solve from the converged ``state`` after the field turned by 1° (steering): best of 15."""
-    from warp_rods.presets import planar_field
+    from warp_rods.rod.presets import planar_field
 
     field = control.field
     b0 = field.params.numpy().copy()
@@ -111,8 +111,8 @@ def warm_resolve(solver, model, control, state, spec, phi, load):
 
 def run_pyelastica(clamp, phi, load, n, ref, max_time):
     from bench.peers.pyelastica_cantilever import solve_pyelastica
-    from warp_rods.builder import DEFAULT_DENSITY
-    from warp_rods.presets import DEFAULT_LENGTH, DEFAULT_MAGNETIZATION, DEFAULT_RADIUS, DEFAULT_YOUNGS_MODULUS
+    from warp_rods.rod.builder import DEFAULT_DENSITY
+    from warp_rods.rod.presets import DEFAULT_LENGTH, DEFAULT_MAGNETIZATION, DEFAULT_RADIUS, DEFAULT_YOUNGS_MODULUS
 
     tracemalloc.start()
     out = solve_pyelastica(phi, load, n, clamp=clamp, max_time=max_time, length=DEFAULT_LENGTH, radius=DEFAULT_RADIUS,

@@ -24,7 +24,7 @@ def profile(segments: int = 100, rods: int = 1, repeats: int = 50) -> dict:
     import warp as wp
 
     import warp_rods as wr
-    from warp_rods.presets import CantileverSpec, cantilever_model, planar_field
+    from warp_rods.rod.presets import CantileverSpec, cantilever_model, planar_field
 
     spec = CantileverSpec(segments=segments)
     model = cantilever_model(spec, rod_count=rods)

@@ -34,7 +34,7 @@ import time, math, json
 t0 = time.perf_counter()
 import warp as wp
 import warp_rods as wr
-from warp_rods.presets import CantileverSpec, cantilever_model, planar_field
+from warp_rods.rod.presets import CantileverSpec, cantilever_model, planar_field
 wp.init()
 t1 = time.perf_counter()
 spec = CantileverSpec(segments=20)
@@ -60,7 +60,7 @@ def kernel_build_times() -> dict:
 
 def time_single(n: int, device: str = "cpu") -> dict:
     import warp_rods as wr
-    from warp_rods.presets import CantileverSpec, cantilever_model, planar_field
+    from warp_rods.rod.presets import CantileverSpec, cantilever_model, planar_field
 
     spec = CantileverSpec(segments=n)
     model = cantilever_model(spec, device=device)
@@ -82,7 +82,7 @@ def time_single(n: int, device: str = "cpu") -> dict:
 
 def time_batch(count: int, n: int = 50, device: str = "cpu") -> dict:
     import warp_rods as wr
-    from warp_rods.presets import CantileverSpec, cantilever_model, planar_field
+    from warp_rods.rod.presets import CantileverSpec, cantilever_model, planar_field
 
     rng = np.random.default_rng(1)
     spec = CantileverSpec(segments=n)
@@ -107,7 +107,7 @@ def time_batch(count: int, n: int = 50, device: str = "cpu") -> dict:
 def time_sharded(count: int, shards: int, n: int = 50) -> dict:
     """The same batch as :func:`time_batch`, split into ``shards`` models relaxed in threads."""
     import warp_rods as wr
-    from warp_rods.presets import CantileverSpec, planar_field
+    from warp_rods.rod.presets import CantileverSpec, planar_field
 
     rng = np.random.default_rng(1)
     spec = CantileverSpec(segments=n)

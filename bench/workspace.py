@@ -30,8 +30,8 @@ def load_average() -> list[float]:
 def bench_map(n_phi: int, n_load: int, segments: int) -> dict:
     from distributed import Client, LocalCluster
 
-    from warp_rods.presets import CantileverSpec
-    from warp_rods.workspace import planar_sweep, run_sweep
+    from warp_rods.rod.presets import CantileverSpec
+    from warp_rods.design.workspace import planar_sweep, run_sweep
 
     spec = CantileverSpec(segments=segments)
     sweep = planar_sweep(spec, np.linspace(180.0 / n_phi, 180.0, n_phi), np.geomspace(0.05, 30.0, n_load))
@@ -61,9 +61,9 @@ def bench_map(n_phi: int, n_load: int, segments: int) -> dict:
 
 def bench_inverse_planar(segments: int) -> dict:
     import analytic
-    from warp_rods import inverse as iv
-    from warp_rods.presets import CantileverSpec
-    from warp_rods.workspace import planar_sweep, run_sweep
+    from warp_rods.design import inverse as iv
+    from warp_rods.rod.presets import CantileverSpec
+    from warp_rods.design.workspace import planar_sweep, run_sweep
 
     spec = CantileverSpec(segments=segments)
     t0 = time.perf_counter()
@@ -86,9 +86,9 @@ def bench_inverse_planar(segments: int) -> dict:
 
 
 def bench_inverse_magnet(segments: int) -> dict:
-    from warp_rods import inverse as iv
+    from warp_rods.design import inverse as iv
     from warp_rods.fields import Cylinder
-    from warp_rods.presets import CantileverSpec
+    from warp_rods.rod.presets import CantileverSpec
 
     spec = CantileverSpec(segments=segments)
     magnet = Cylinder(0.02, 0.02)

@@ -36,7 +36,7 @@ def build_parser():
 
 
 def beam_spec(segments: int):
-    from warp_rods.presets import CantileverSpec
+    from warp_rods.rod.presets import CantileverSpec
 
     return CantileverSpec(length=LENGTH, segments=segments, radius=None, width=WIDTH,
                           thickness=LENGTH / SLENDERNESS, youngs_modulus=3.0 * SHEAR_MODULUS, poisson_ratio=0.5,
@@ -74,8 +74,8 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     import analytic
     import warp_rods as wr
-    from warp_rods.presets import cantilever_model, planar_field
-    from warp_rods.stability import critical_field_scale
+    from warp_rods.rod.presets import cantilever_model, planar_field
+    from warp_rods.analysis.stability import critical_field_scale
     from warp_rods.validation import check_device, check_int_at_least, check_positive, check_range
 
     device = check_device(args.device)

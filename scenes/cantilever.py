@@ -120,7 +120,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     import warp_rods as wr
     from warp_rods import analysis
-    from warp_rods.presets import cantilever_model
+    from warp_rods.rod.presets import cantilever_model
     from warp_rods.validation import check_device, check_finite, check_nonnegative
 
     spec = spec_from_args(args)  # rod and field flags first: bad input never initialises Warp

@@ -10,7 +10,7 @@ wall: its near end is clamped, its far end carries a dead load T (``--dead-load`
 exit direction. The clamp is moved back along −x in ``--increments`` steps of ``--pull-step``
 (one relaxation each: friction's reference configuration is the previous increment's state), so
 the rod slides round the bend. Once every contact slides (the pull force stops changing) the pull
-force — the clamp's reaction along the entry axis, :func:`warp_rods.analysis.base_reaction` — over
+force — the clamp's reaction along the entry axis, :func:`warp_rods.analysis.measures.base_reaction` — over
 the dead load is compared with e^{μθ}.
 
 A rope must be perfectly flexible: the default rod has E·I/(T ρ²) ≈ 1e-4 (ρ the radius of the

@@ -106,13 +106,13 @@ def run_scene(main: Callable[[list[str] | None], int | None], argv: list[str] | 
 
 def add_rod_arguments(parser: argparse.ArgumentParser, *, segments: int = 100) -> None:
     """Geometry, material and solver flags of the reference cantilever (SI units)."""
-    from warp_rods.presets import (
+    from warp_rods.rod.presets import (
         DEFAULT_LENGTH,
         DEFAULT_MAGNETIZATION,
         DEFAULT_RADIUS,
         DEFAULT_YOUNGS_MODULUS,
     )
-    from warp_rods.builder import DEFAULT_DENSITY
+    from warp_rods.rod.builder import DEFAULT_DENSITY
 
     g = parser.add_argument_group("rod (SI units)")
     g.add_argument("--segments", type=int, default=segments, help="number of edges N")
@@ -134,8 +134,8 @@ def add_rod_arguments(parser: argparse.ArgumentParser, *, segments: int = 100) -
 
 
 def spec_from_args(args: argparse.Namespace):
-    """A :class:`warp_rods.presets.CantileverSpec` from the parsed rod flags."""
-    from warp_rods.presets import CantileverSpec
+    """A :class:`warp_rods.rod.presets.CantileverSpec` from the parsed rod flags."""
+    from warp_rods.rod.presets import CantileverSpec
     from warp_rods.validation import check_int_at_least, check_positive
 
     check_int_at_least("segments", args.segments, 1)

@@ -78,7 +78,7 @@ def set_state_on_curve(model, state, positions, rod: int = 0) -> None:
 
 def contact_nodal_forces(model, state, control, term, rod: int = 0) -> np.ndarray:
     """Force [N] the term exerts on each node of ``rod`` (N+1, 3): −∂E/∂x from its gradient."""
-    from warp_rods.checks import evaluate
+    from warp_rods.analysis.checks import evaluate
 
     _, g, _ = evaluate(model, state, control, [term], hessian=False)
     ds = int(model.rod_dof_start.numpy()[rod])
@@ -281,7 +281,7 @@ def corner_press(load: float = 100.0, phi: float = math.radians(150.0), ceiling:
     result, the wall forces on the rod (total, and on the samples nearer each wall) and the smallest
     clearances."""
     import warp_rods as wr
-    from warp_rods.presets import CantileverSpec, cantilever_model, planar_field
+    from warp_rods.rod.presets import CantileverSpec, cantilever_model, planar_field
     from warp_rods.terms import default_terms
     from warp_rods.terms.contact import ContactTerm
 

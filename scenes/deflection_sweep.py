@@ -59,7 +59,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     import analytic
     import warp_rods as wr
-    from warp_rods.presets import cantilever_model, planar_field
+    from warp_rods.rod.presets import cantilever_model, planar_field
     from warp_rods.validation import check_device, check_nonnegative, check_range
 
     device = check_device(args.device)

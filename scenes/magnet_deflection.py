@@ -139,9 +139,9 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     import warp_rods as wr
     from scenes.magnet_cli import REACH_MARGIN, default_spacing
-    from warp_rods import checks
+    from warp_rods.analysis import checks
     from warp_rods import fields as mg
-    from warp_rods.presets import cantilever_model
+    from warp_rods.rod.presets import cantilever_model
     from warp_rods.terms import default_terms
     from warp_rods.validation import check_device, check_finite, check_positive
 

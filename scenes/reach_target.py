@@ -7,7 +7,7 @@
 The rod is clamped at the origin along +x (d1 = +y, d2 = +z), axially magnetised by default. The
 search starts at the nearest sample of a workspace map (computed once per rod and source and
 cached under ``--map-cache``), then Levenberg–Marquardt refines the control through the
-equilibrium with implicit-function-theorem sensitivities (warp_rods.inverse). The answer is
+equilibrium with implicit-function-theorem sensitivities (warp_rods.design.inverse). The answer is
 checked by a fresh solve from the straight rod with the load ramped up. A target outside the
 workspace is reported unreachable (exit code 1) with the closest point reached and its control.
 ``wall_time_s`` is the search (starts, LM, checks; for a magnet also sampling its field grid),
@@ -48,7 +48,7 @@ def build_parser():
 
 
 def _cached_map(sweep, args):
-    from warp_rods.workspace import WorkspaceMap, run_sweep, sweep_key
+    from warp_rods.design.workspace import WorkspaceMap, run_sweep, sweep_key
 
     path = None
     if not args.no_cache:
@@ -68,8 +68,8 @@ def _cached_map(sweep, args):
 
 def _magnet_shell(spec, magnet, radius):
     from warp_rods.fields import rotation_from_axis
-    from warp_rods.inverse import field_direction
-    from warp_rods.workspace import magnet_sweep
+    from warp_rods.design.inverse import field_direction
+    from warp_rods.design.workspace import magnet_sweep
 
     pos, rots = [], []
     for phi in np.radians(np.arange(15.0, 166.0, 15.0)):
@@ -83,9 +83,9 @@ def _magnet_shell(spec, magnet, radius):
 
 
 def solve_uniform(spec, target, tdir, args):
-    from warp_rods import inverse as iv
+    from warp_rods.design import inverse as iv
     from warp_rods.validation import check_positive
-    from warp_rods.workspace import planar_sweep, sphere_sweep
+    from warp_rods.design.workspace import planar_sweep, sphere_sweep
 
     max_load = check_positive("max_load", args.max_load)
     m = np.asarray(spec.magnetization_dir, float)
@@ -114,7 +114,7 @@ def solve_uniform(spec, target, tdir, args):
 
 
 def solve_magnet(spec, target, tdir, args):
-    from warp_rods import inverse as iv
+    from warp_rods.design import inverse as iv
     from warp_rods.fields import Cylinder
 
     magnet = Cylinder(args.magnet_size[0], args.magnet_size[1], args.magnet_remanence)
@@ -182,7 +182,7 @@ def _params(prob, res):
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
-    from warp_rods.inverse import check_target
+    from warp_rods.design.inverse import check_target
     from warp_rods.validation import check_positive
 
     spec = spec_from_args(args)

@@ -188,7 +188,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     import warp_rods as wr
     from warp_rods import fields as mg
-    from warp_rods.presets import cantilever_model
+    from warp_rods.rod.presets import cantilever_model
     from warp_rods.validation import check_device, check_finite, check_nonnegative, check_positive
 
     device = check_device(args.device)

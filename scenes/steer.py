@@ -52,7 +52,7 @@ def main(argv=None) -> int:
 
     import warp_rods as wr
     from warp_rods import analysis
-    from warp_rods.presets import cantilever_model
+    from warp_rods.rod.presets import cantilever_model
     from warp_rods.viewer import ViewerNull, ViewerViser
 
     model = cantilever_model(spec, device=device)

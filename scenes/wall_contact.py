@@ -57,7 +57,7 @@ def run(spec, phi: float, load: float, wall: float, *, activation_distance: floa
     """
     import warp_rods as wr
     from warp_rods import analysis
-    from warp_rods.presets import cantilever_model, planar_field
+    from warp_rods.rod.presets import cantilever_model, planar_field
     from warp_rods.terms import default_terms
     from warp_rods.terms.contact import ContactTerm
     from warp_rods.validation import check_positive

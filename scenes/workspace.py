@@ -69,7 +69,7 @@ def _execution(args) -> dict:
 
 
 def _run(sweep, ex, client):
-    from warp_rods.workspace import run_sweep
+    from warp_rods.design.workspace import run_sweep
 
     shards = ex["shards"]
     if shards is not None:
@@ -82,8 +82,8 @@ def _run(sweep, ex, client):
 def planar_part(spec, args, ex, client) -> tuple[dict, object, np.ndarray]:
     import analytic
     from warp_rods.validation import check_int_at_least, check_positive
-    from warp_rods.workspace import planar_sweep
-    from warp_rods.workspace_shape import boundary_distance, planar_boundary
+    from warp_rods.design.workspace import planar_sweep
+    from warp_rods.design.workspace_shape import boundary_distance, planar_boundary
 
     n_phi = check_int_at_least("num_phi", args.num_phi, 2)
     n_load = check_int_at_least("num_loads", args.num_loads, 2)
@@ -119,8 +119,8 @@ def planar_part(spec, args, ex, client) -> tuple[dict, object, np.ndarray]:
 def sphere_part(spec, args, ex, client) -> tuple[dict, object]:
     import analytic
     from warp_rods.validation import check_int_at_least
-    from warp_rods.workspace import sphere_sweep
-    from warp_rods.workspace_shape import radial_profile, slice_hulls
+    from warp_rods.design.workspace import sphere_sweep
+    from warp_rods.design.workspace_shape import radial_profile, slice_hulls
 
     nd = check_int_at_least("directions", args.directions, 2)
     nl = check_int_at_least("loads_3d", args.loads_3d, 1)
@@ -147,11 +147,11 @@ def sphere_part(spec, args, ex, client) -> tuple[dict, object]:
 def magnet_part(spec, args, ex, client) -> tuple[dict, object]:
     from warp_rods.fields import N52_REMANENCE, Cylinder
     from warp_rods.validation import check_int_at_least, check_positive
-    from warp_rods.workspace import magnet_sweep
-    from warp_rods.workspace_shape import slice_hulls
+    from warp_rods.design.workspace import magnet_sweep
+    from warp_rods.design.workspace_shape import slice_hulls
 
     from warp_rods.fields import rotation_from_axis
-    from warp_rods.inverse import field_direction
+    from warp_rods.design.inverse import field_direction
 
     nx, nz = (check_int_at_least("magnet_grid", v, 1) for v in args.magnet_grid)
     na = check_int_at_least("magnet_tilts", args.magnet_tilts, 1)

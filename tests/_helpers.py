@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import warp_rods as wr
-from warp_rods.presets import CantileverSpec, cantilever_model, planar_field
+from warp_rods.rod.presets import CantileverSpec, cantilever_model, planar_field
 
 
 def relax_planar(spec, phis, loads, **solver_kw):

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from warp_rods import RodBuilder
-from warp_rods.sections import CircularSection
+from warp_rods.rod.sections import CircularSection
 from warp_rods.viewer import tube_mesh
 
 LUMEN_RADIUS = 3e-3  # m

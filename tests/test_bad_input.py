@@ -21,7 +21,7 @@ import warp as wp
 import analytic
 import warp_rods as wr
 from warp_rods import fields, validation
-from warp_rods.presets import CantileverSpec, cantilever_model
+from warp_rods.rod.presets import CantileverSpec, cantilever_model
 
 ROOT = Path(__file__).resolve().parents[1]
 NAN, INF = float("nan"), float("inf")

@@ -9,7 +9,7 @@ import pytest
 
 import warp_rods as wr
 from warp_rods import analysis
-from warp_rods.presets import CantileverSpec, cantilever_model, planar_field
+from warp_rods.rod.presets import CantileverSpec, cantilever_model, planar_field
 
 SPEC = CantileverSpec(segments=24)
 L = SPEC.length

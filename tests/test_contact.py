@@ -10,7 +10,7 @@ import warp as wp
 
 import warp_rods as wr
 from _contact_meshes import box, tube
-from warp_rods.builder import DEFAULT_BASE_FRAME
+from warp_rods.rod.builder import DEFAULT_BASE_FRAME
 from warp_rods.terms import Assembly, default_terms
 from warp_rods.terms.contact import ContactTerm
 from warp_rods.vessels import Lumen

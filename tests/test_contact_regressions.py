@@ -62,7 +62,7 @@ def test_base_motion_slides_against_friction():
 def accept(a, e1, mu0=1e-2):
     """accept_kernel for one damped-Newton (STEP) rod: E0 = 1, g·δ = −1, δᵀDδ = 1, step scale a."""
     from warp_rods._types import f64
-    from warp_rods.linalg import MODE_STEP
+    from warp_rods.rod.linalg import MODE_STEP
     from warp_rods.solvers.implicit import INDEFINITE_RESIDUAL, MU_SHRINK, accept_kernel
 
     def arr(v, dtype=f64):

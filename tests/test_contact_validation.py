@@ -27,7 +27,7 @@ import math
 import numpy as np
 import pytest
 
-from warp_rods.presets import CantileverSpec
+from warp_rods.rod.presets import CantileverSpec
 
 PHI = math.radians(90.0)
 LOAD = 5.0

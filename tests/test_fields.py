@@ -17,7 +17,7 @@ import pytest
 magpy = pytest.importorskip("magpylib")
 
 import warp_rods as wr  # noqa: E402
-from warp_rods import checks  # noqa: E402
+from warp_rods.analysis import checks  # noqa: E402
 from warp_rods import fields as mg  # noqa: E402
 from warp_rods.terms.magnetic import MagneticTorqueTerm  # noqa: E402
 

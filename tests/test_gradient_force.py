@@ -4,7 +4,7 @@ References, each stated at its test: the same midpoint sums evaluated on the hos
 must reproduce them to round-off); an independent quadrature of the continuous straight rod
 (2000 sub-segments, magpylib's dipole B and central differences of it); the closed-form
 dipole–dipole force and torque for a short rod far from the magnet; central differences of the
-total energy (warp_rods.checks) for energy–force consistency.
+total energy (warp_rods.analysis.checks) for energy–force consistency.
 """
 
 import math
@@ -15,9 +15,10 @@ import pytest
 magpy = pytest.importorskip("magpylib")
 
 import warp_rods as wr  # noqa: E402
-from warp_rods import analysis, checks  # noqa: E402
+from warp_rods import analysis  # noqa: E402
+from warp_rods.analysis import checks
 from warp_rods import fields as mg  # noqa: E402
-from warp_rods.presets import CantileverSpec, cantilever_model  # noqa: E402
+from warp_rods.rod.presets import CantileverSpec, cantilever_model  # noqa: E402
 from warp_rods.terms.bend_twist import BendTwistTerm  # noqa: E402
 from warp_rods.terms import default_terms  # noqa: E402
 from warp_rods.terms.magnetic import MagneticTerm, MagneticTorqueTerm  # noqa: E402

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 import warp_rods as wr
-from warp_rods import checks
+from warp_rods.analysis import checks
 from warp_rods.terms.bend_twist import BendTwistTerm
 
 ANALYTIC = BendTwistTerm()

@@ -9,10 +9,10 @@ import pytest
 
 import analytic
 import warp_rods as wr
-from warp_rods import inverse as iv
-from warp_rods import sensitivity as sn
-from warp_rods import workspace as ws
-from warp_rods.presets import CantileverSpec, cantilever_model
+from warp_rods.design import inverse as iv
+from warp_rods.design import sensitivity as sn
+from warp_rods.design import workspace as ws
+from warp_rods.rod.presets import CantileverSpec, cantilever_model
 
 
 def _relax(model, field, control, b, state):

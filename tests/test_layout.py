@@ -116,3 +116,13 @@ def test_every_field_type_is_exported():
             if obj.__module__ == name and issubclass(obj, fields.Field) and not obj.__name__.startswith("SumField_"):
                 assert obj in exported, f"{name}.{obj.__name__} is a Field but not in warp_rods.fields.__all__"
     assert fields.RotatingFieldSchedule in exported and not issubclass(fields.RotatingFieldSchedule, fields.Field)
+
+
+def test_package_root_holds_only_shared_utilities():
+    """The folders show the architecture (rod, terms, fields, solvers, analysis, design, vessels,
+    navigation, viewer): a new module belongs in one of them, not at the package root. Catches a
+    module dropped at the root."""
+    root = sorted(p.stem for p in ROOT.glob("*.py"))
+    assert root == ["__init__", "_types", "validation"], root
+    packages = sorted(p.name for p in ROOT.iterdir() if (p / "__init__.py").exists())
+    assert packages == ["analysis", "design", "fields", "navigation", "rod", "solvers", "terms", "vessels", "viewer"]

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 import warp_rods as wr
-from warp_rods import checks
-from warp_rods.presets import CantileverSpec, cantilever_model
+from warp_rods.analysis import checks
+from warp_rods.rod.presets import CantileverSpec, cantilever_model
 from warp_rods.terms import default_terms
 from warp_rods.terms.load import PointLoadTerm, base_node, tip_node
 

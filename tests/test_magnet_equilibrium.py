@@ -18,7 +18,7 @@ from scipy.integrate import solve_bvp
 
 import warp_rods as wr
 from warp_rods.fields import DipoleField
-from warp_rods.presets import CantileverSpec, cantilever_model
+from warp_rods.rod.presets import CantileverSpec, cantilever_model
 
 MU0_4PI = 1e-7  # μ0/(4π) [T·m/A]
 

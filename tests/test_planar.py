@@ -13,7 +13,7 @@ import pytest
 
 import analytic
 from _helpers import relax_planar, tip_data
-from warp_rods.presets import CantileverSpec
+from warp_rods.rod.presets import CantileverSpec
 
 CASES = [(30, 2), (30, 30), (90, 2), (90, 10), (90, 30), (150, 2), (150, 10), (150, 30), (180, 3), (180, 10), (180, 30)]
 

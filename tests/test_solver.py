@@ -9,10 +9,11 @@ import pytest
 import analytic
 import warp_rods as wr
 from _helpers import relax_planar, tip_data
-from warp_rods import analysis, checks
-from warp_rods.presets import CantileverSpec, cantilever_model, planar_field
+from warp_rods import analysis
+from warp_rods.analysis import checks
+from warp_rods.rod.presets import CantileverSpec, cantilever_model, planar_field
 from warp_rods.solvers import CONVERGED, NOT_CONVERGED
-from warp_rods.stability import critical_field_scale
+from warp_rods.analysis.stability import critical_field_scale
 
 
 def test_eigen_critical_load_matches_euler_buckling():

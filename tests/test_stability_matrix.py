@@ -22,7 +22,7 @@ if str(ROOT) not in sys.path:  # `bench` is a package at the repository root, no
 
 import warp_rods as wr  # noqa: E402
 from bench import stability as sm  # noqa: E402
-from warp_rods.presets import cantilever_model, planar_field  # noqa: E402
+from warp_rods.rod.presets import cantilever_model, planar_field  # noqa: E402
 from warp_rods.solvers import CONVERGED, DIVERGED, FAILED, NOT_CONVERGED  # noqa: E402
 
 EPS = float(np.finfo(float).eps)

@@ -4,9 +4,9 @@ import numpy as np
 import warp as wp
 
 import warp_rods as wr
-from warp_rods import checks
+from warp_rods.analysis import checks
 from warp_rods.fields import DipoleField
-from warp_rods.presets import CantileverSpec, cantilever_model
+from warp_rods.rod.presets import CantileverSpec, cantilever_model
 from warp_rods.terms import default_terms
 from warp_rods.terms.magnetic import MagneticTerm, MagneticTorqueTerm
 

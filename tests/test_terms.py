@@ -16,7 +16,7 @@ import pytest
 import warp as wp
 
 import warp_rods as wr
-from warp_rods import checks
+from warp_rods.analysis import checks
 from warp_rods.terms.bend_twist import BendTwistTerm
 from warp_rods.terms.gravity import GravityTerm
 from warp_rods.terms.magnetic import MagneticTerm

@@ -7,7 +7,7 @@ import sys
 
 import numpy as np
 
-from warp_rods.presets import CantileverSpec, cantilever_model, planar_field
+from warp_rods.rod.presets import CantileverSpec, cantilever_model, planar_field
 from warp_rods.viewer import ViewerNull, ViewerViser, tube_mesh
 
 

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 import analytic
-from warp_rods.presets import CantileverSpec
-from warp_rods import workspace as ws
-from warp_rods.workspace_shape import boundary_distance, planar_boundary
+from warp_rods.rod.presets import CantileverSpec
+from warp_rods.design import workspace as ws
+from warp_rods.design.workspace_shape import boundary_distance, planar_boundary
 
 SPEC = CantileverSpec(segments=24)
 TIP_TOL = 3e-3  # L, O(h²) discretisation error at N = 24 (see the module docstring)

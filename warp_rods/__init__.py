@@ -24,9 +24,7 @@ wp.config.log_level = wp.LOG_WARNING
 warnings.filterwarnings("ignore", message=".*detected mutated variable.*")
 
 from .fields import UniformField, direction  # noqa: E402
-from .builder import RodBuilder  # noqa: E402
-from .model import Control, Model, State  # noqa: E402
-from .sections import CircularSection, RectangularSection  # noqa: E402
+from .rod import CircularSection, Control, Model, RectangularSection, RodBuilder, State  # noqa: E402
 from .solvers import CONVERGED, DIVERGED, FAILED, NOT_CONVERGED, RelaxResult, SolverExplicit, SolverImplicit, relax_parallel  # noqa: E402
 
 __all__ = [

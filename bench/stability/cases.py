@@ -235,9 +235,9 @@ def _critical_cases() -> list[Case]:
 
 @functools.lru_cache(maxsize=None)
 def _discrete_critical_load(segments: int, device: str) -> float:
-    """Λ_cr of the discrete straight rod (generalised eigenproblem, :func:`warp_rods.stability.critical_field_scale`)."""
-    from warp_rods.presets import cantilever_model, planar_field
-    from warp_rods.stability import critical_field_scale
+    """Λ_cr of the discrete straight rod (generalised eigenproblem, :func:`warp_rods.analysis.stability.critical_field_scale`)."""
+    from warp_rods.rod.presets import cantilever_model, planar_field
+    from warp_rods.analysis.stability import critical_field_scale
 
     spec = cantilever_spec(segments=segments)
     model = cantilever_model(spec, device=device)
@@ -409,7 +409,7 @@ def _curved_field_cell(device: str) -> dict:
     b.add_rod(length=spec.length, segments=spec.segments, section=spec.section(), youngs_modulus=spec.youngs_modulus,
               magnetization=(0.0, 0.0, spec.magnetization), rest_curvature=(0.0, k / spec.length))
     model = b.finalize(device)
-    from warp_rods.presets import planar_field
+    from warp_rods.rod.presets import planar_field
 
     st = relax(model, model.control(planar_field(spec, PHI_REF, LOAD_REF, device)), device)
     sol = _curved_bvp(PHI_REF, LOAD_REF, k)
@@ -424,7 +424,7 @@ def _curved_field_cell(device: str) -> dict:
 
 
 def _twist_model(device: str, *, thin_along_d1: bool):
-    from warp_rods.presets import cantilever_model
+    from warp_rods.rod.presets import cantilever_model
 
     # thin_along_d1=False: thickness 1 mm along d1, width 0.25 mm along d2, so turning d1 by bending
     # (about d2, E·I2) is 14× stiffer than twisting (G·J) and the straight twisted rod is the stable
@@ -467,7 +467,7 @@ def _twist_cell(beta: float, lam_t: float, device: str) -> dict:
 
 
 def _lateral_cell(device: str) -> dict:
-    from warp_rods.stability import smallest_eigenvalue
+    from warp_rods.analysis.stability import smallest_eigenvalue
 
     spec, model = _twist_model(device, thin_along_d1=True)
     control = model.control(_twist_field(spec, math.pi, 2.6, device))
@@ -553,7 +553,7 @@ def _guard_cases() -> list[Case]:
 
 def _absurd_cell(explicit: bool, device: str) -> dict:
     wr = warp_rods_module()
-    from warp_rods.presets import cantilever_model
+    from warp_rods.rod.presets import cantilever_model
 
     spec = cantilever_spec(segments=20)
     model = cantilever_model(spec, device=device)

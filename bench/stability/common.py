@@ -78,7 +78,7 @@ def warp_rods_module():
 
 
 def cantilever_spec(**kw):
-    from warp_rods.presets import CantileverSpec
+    from warp_rods.rod.presets import CantileverSpec
 
     return CantileverSpec(**kw)
 
@@ -99,7 +99,7 @@ def relax(model, control, device, *, state=None, explicit=False, max_steps=50_00
 
 
 def planar(spec, phi, load, device, *, state=None, model=None, **kw) -> Stage:
-    from warp_rods.presets import cantilever_model, planar_field
+    from warp_rods.rod.presets import cantilever_model, planar_field
 
     model = cantilever_model(spec, device=device) if model is None else model
     control = model.control(planar_field(spec, phi, load, device))

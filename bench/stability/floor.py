@@ -23,7 +23,7 @@ def measure_floor(segments: int, ratio: float, load: float = LOAD_REF, device: s
     minimum (what luck can reach) and median (the typical noise a tolerance must sit above).
     """
     wr = warp_rods_module()
-    from warp_rods.presets import cantilever_model, planar_field
+    from warp_rods.rod.presets import cantilever_model, planar_field
 
     spec = stiff_spec(ratio, segments)
     model = cantilever_model(spec, device=device)

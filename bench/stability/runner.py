@@ -8,7 +8,7 @@ Every cell relaxes one rod with :class:`warp_rods.SolverImplicit` (a few cells u
 :class:`warp_rods.SolverExplicit` for contrast, with a modest step cap) and reports its status
 (converged / not converged / diverged / failed), final residual, the tolerance the solver used (the
 requested 1e-8 or its round-off floor), iterations, wall time, the largest axial strain
-(:func:`warp_rods.analysis.max_axial_strain`) and, where a closed form exists, the tip error against
+(:func:`warp_rods.analysis.measures.max_axial_strain`) and, where a closed form exists, the tip error against
 :mod:`analytic` (or a ``scipy.integrate.solve_bvp`` reference). Each cell states the outcome physics
 predicts and why; a cell *passes* when its status is one of the expected ones and every accuracy or
 branch check holds. The matrix is printed in full, then ``N passed, M failed``.

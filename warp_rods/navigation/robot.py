@@ -33,8 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..builder import DEFAULT_DENSITY, RodBuilder
-from ..sections import CircularSection
+from ..rod.builder import DEFAULT_DENSITY, RodBuilder
+from ..rod.sections import CircularSection
 from ..validation import check_positive, check_range, check_vector
 
 #: Defaults (see the module docstring for the sources).
@@ -177,7 +177,7 @@ class Guidewire:
     """A built guidewire: the model, its spec, and which edges are magnetised.
 
     Attributes:
-        model: the :class:`~warp_rods.model.Model` (one rod, clamped at node 0).
+        model: the :class:`~warp_rods.rod.model.Model` (one rod, clamped at node 0).
         spec: the :class:`GuidewireSpec`.
         edge_lengths: rest edge lengths [m], proximal → tip.
         tip_edges: indices of the magnetised edges (the distal ``tip_length``).

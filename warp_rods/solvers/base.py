@@ -17,7 +17,7 @@ import numpy as np
 import warp as wp
 
 from .._types import f64, vec3
-from ..kinematics import apply_base_kernel
+from ..rod.kinematics import apply_base_kernel
 from ..terms import Assembly, default_terms
 from ..terms.assembly import zero
 from ..validation import check_int_at_least, check_positive
@@ -167,7 +167,7 @@ class RelaxSolver:
     def apply_base(self, state, control) -> None:
         """Put the rods where the control's boundary conditions say: a clamped rod whose base pose
         moved is carried rigidly to it (the warm start), then its node 0 is put on the base;
-        prescribed nodes are put at their values (:func:`warp_rods.kinematics.apply_base_kernel`).
+        prescribed nodes are put at their values (:func:`warp_rods.rod.kinematics.apply_base_kernel`).
 
         With terms that limit steps (contact), the carry is checked like a step: where a term cuts
         the straight path from the old positions to the carried ones (the carry would pass the

@@ -22,11 +22,11 @@ import numpy as np
 import warp as wp
 
 from .._types import f64
-from ..linalg import MODE_STEP
+from ..rod.linalg import MODE_STEP
 from ..terms.assembly import zero
 from ..validation import check_int_at_least, check_range
 from .base import RelaxSolver
-from ..kinematics import commit_kernel, retract_kernel
+from ..rod.kinematics import commit_kernel, retract_kernel
 from .result import CONVERGED, DIVERGED, RelaxResult
 
 wp.set_module_options({"enable_backward": False})
@@ -170,7 +170,7 @@ class SolverExplicit(RelaxSolver):
     "Converged" means *stationary*: FIRE stops at any point where the residual is below the
     tolerance, saddles included (e.g. the straight rod in an exactly antiparallel field above
     Λ_cr). :class:`~warp_rods.solvers.SolverImplicit` checks stability and leaves saddles; for a
-    FIRE result, check :func:`warp_rods.stability.smallest_eigenvalue`.
+    FIRE result, check :func:`warp_rods.analysis.stability.smallest_eigenvalue`.
 
     Args:
         model: the model; ``terms`` as for :class:`~warp_rods.solvers.SolverImplicit`.

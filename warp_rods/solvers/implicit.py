@@ -43,8 +43,8 @@ import numpy as np
 import warp as wp
 
 from .._types import BAND, f64
-from ..kinematics import commit_kernel, fill_kernel, retract_kernel, retraction_mode_kernel
-from ..linalg import MODE_IDLE, MODE_PROBE, MODE_STEP, ldlt_solve_kernel
+from ..rod.kinematics import commit_kernel, fill_kernel, retract_kernel, retraction_mode_kernel
+from ..rod.linalg import MODE_IDLE, MODE_PROBE, MODE_STEP, ldlt_solve_kernel
 from ..terms.assembly import zero
 from ..validation import check_int_at_least, check_positive
 from .base import RelaxSolver, residual_kernel
@@ -291,7 +291,7 @@ def apply_limit_kernel(
 
 
 class SolverImplicit(RelaxSolver):
-    """Relaxes a :class:`~warp_rods.model.State` to equilibrium by implicit damped dynamics.
+    """Relaxes a :class:`~warp_rods.rod.model.State` to equilibrium by implicit damped dynamics.
 
     Args:
         model: the model.

@@ -3,7 +3,7 @@
 Warp's CPU kernels are single-threaded, but a launch (and a graph replay) releases Python's GIL,
 so independent models relaxed from different threads run on different cores: on the 2-core CI
 machine two 512-rod shards relax in 1.07 s instead of 2.25 s one after the other. Split a large
-batch into as many shards as there are cores (:meth:`warp_rods.builder.RodBuilder.finalize_shards`
+batch into as many shards as there are cores (:meth:`warp_rods.rod.builder.RodBuilder.finalize_shards`
 or one builder per shard) and give each its own solver.
 """
 

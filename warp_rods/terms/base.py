@@ -43,7 +43,7 @@ class Term:
 
     Writing a term: put the energy density in one ``@wp.func`` that both the eval kernel and the
     energy-only kernel call (so the line search sees exactly the energy the gradient belongs to),
-    check it with :func:`warp_rods.checks.finite_difference_gradient`, and add one line to
+    check it with :func:`warp_rods.analysis.checks.finite_difference_gradient`, and add one line to
     :func:`warp_rods.terms.default_terms`.
     """
 

@@ -27,7 +27,7 @@ from __future__ import annotations
 import warp as wp
 
 from .._types import f64, mat88, vec3, vec8
-from ..topology import NODE_CLAMP, NODE_END
+from ..rod.topology import NODE_CLAMP, NODE_END
 from .assembly import add_band
 from .base import Term
 from .bend_twist_hessian import bend_twist_hessian, bend_twist_hessian_fd

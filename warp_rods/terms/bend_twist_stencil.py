@@ -8,8 +8,8 @@ from __future__ import annotations
 import warp as wp
 
 from .._types import f64, vec3, vec8, vec11
-from ..frames import material_d1, material_d2, orthonormalize, parallel_transport, reference_twist
-from ..topology import NODE_CLAMP
+from ..rod.frames import material_d1, material_d2, orthonormalize, parallel_transport, reference_twist
+from ..rod.topology import NODE_CLAMP
 
 wp.set_module_options({"enable_backward": False})
 

@@ -62,7 +62,7 @@ normal n_i lagged from the previous iterate (:meth:`begin_step`), so that at the
 the friction force uses exactly the converged normal force (Coulomb's law holds at equilibrium
 without an outer lagging loop), and within an iteration state and trial see the same potential
 (a consistent energy guard). Tangential slip is measured from ``control.contact_reference`` (node
-positions; unless set with :meth:`~warp_rods.model.Control.set_contact_reference`, a snapshot at
+positions; unless set with :meth:`~warp_rods.rod.model.Control.set_contact_reference`, a snapshot at
 each relax of the configuration at the START of the increment, before its base pose, rigid carry
 and prescribed nodes are applied (:meth:`ContactTerm.begin_increment`): the carry is part of the
 increment's slip, so moving the base drags the rod along the wall against friction). Each

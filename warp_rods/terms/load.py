@@ -60,7 +60,7 @@ class PointLoadTerm(Term):
         forces: (K, 3) forces [N] in the world frame, or one 3-vector for every node (default zero).
 
     A force on a fixed node (the clamp) has no effect on the solve but enters the energy and
-    :func:`warp_rods.analysis.base_reaction` as an external load.
+    :func:`warp_rods.analysis.measures.base_reaction` as an external load.
     """
 
     name = "point load"

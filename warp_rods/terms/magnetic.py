@@ -22,7 +22,7 @@ from __future__ import annotations
 import warp as wp
 
 from .._types import f64, mat33, mat77, vec3, vec7
-from ..frames import material_d1, material_d2, orthonormalize, parallel_transport
+from ..rod.frames import material_d1, material_d2, orthonormalize, parallel_transport
 from .assembly import add_band
 from .base import Term
 

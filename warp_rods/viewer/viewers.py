@@ -22,8 +22,8 @@ import threading
 
 import numpy as np
 
-from .viewer_controls import NavigationControls
-from .viewer_geometry import (camera_pose, magnet_halves, nice_step, node_frames, quaternion_wxyz, rod_geometry,
+from .controls import NavigationControls
+from .geometry import (camera_pose, magnet_halves, nice_step, node_frames, quaternion_wxyz, rod_geometry,
                               section_offsets, tube_faces, tube_mesh, tube_vertices)
 
 ROD_COLOR = (60, 100, 175)  # passive rod: steel blue

@@ -1,5 +1,5 @@
 """The navigation GUI's state as a plain object (no viser): what the viewer's widgets set and the
-scene polls. :class:`warp_rods.viewer.ViewerViser` binds widgets to it; :class:`ViewerNull` hands
+scene polls. :class:`warp_rods.viewer.viewers.ViewerViser` binds widgets to it; :class:`ViewerNull` hands
 out one with its defaults so that scenes run headless unchanged."""
 
 from __future__ import annotations

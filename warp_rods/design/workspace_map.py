@@ -1,5 +1,5 @@
 """The samples of a workspace sweep (:class:`WorkspaceMap`), their cache key and the merge of
-shard results (see :mod:`warp_rods.workspace`)."""
+shard results (see :mod:`warp_rods.design.workspace`)."""
 
 from __future__ import annotations
 

@@ -7,10 +7,10 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from ._types import BAND, f64
-from .linalg import MODE_STEP
-from .kinematics import retract_kernel
-from .terms import Assembly, default_terms
+from .._types import BAND, f64
+from ..rod.linalg import MODE_STEP
+from ..rod.kinematics import retract_kernel
+from ..terms import Assembly, default_terms
 
 
 def evaluate(model, state, control, terms=None, *, hessian: bool = True):

@@ -56,7 +56,7 @@ def node_frames(model, state, rod: int) -> tuple[np.ndarray, np.ndarray, np.ndar
     """Centerline (N+1, 3) and per-node section axes for drawing: the material directors (edge
     frames averaged at interior nodes, the end edges' at the ends) made perpendicular to the
     centerline's node tangent, so that tube rings stay square to the drawn centerline."""
-    from .analysis import centerline, material_frames
+    from ..analysis.measures import centerline, material_frames
 
     x = centerline(model, state, rod)
     d1, _, _ = material_frames(model, state, rod)

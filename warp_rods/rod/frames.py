@@ -10,8 +10,8 @@ of a1_{i-1} onto edge i to a1_i.
 import numpy as np
 import warp as wp
 
-from ._types import f64, vec3
-from .validation import check_finite
+from .._types import f64, vec3
+from ..validation import check_finite
 
 
 @wp.func

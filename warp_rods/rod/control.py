@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from ._types import vec3
+from .._types import vec3
 from .frames import check_frame
-from .validation import check_finite
+from ..validation import check_finite
 
 
 class Control:

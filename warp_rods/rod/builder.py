@@ -1,6 +1,6 @@
 """Building a batch of rods: :class:`RodBuilder` collects rods (geometry, material,
 magnetisation, boundary conditions) as :class:`RodSpec` records and :meth:`RodBuilder.finalize`
-turns them into a :class:`~warp_rods.model.Model` (the device arrays).
+turns them into a :class:`~warp_rods.rod.model.Model` (the device arrays).
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import numpy as np
 from .frames import check_frame, transport
 from .model import Model
 from .sections import CircularSection, RectangularSection
-from .validation import (
+from ..validation import (
     check_device,
     check_finite,
     check_int_at_least,

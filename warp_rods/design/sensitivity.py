@@ -26,8 +26,8 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from ._types import BAND, f64
-from .linalg import MODE_PROBE, ldlt_solve_kernel
+from .._types import BAND, f64
+from ..rod.linalg import MODE_PROBE, ldlt_solve_kernel
 
 wp.set_module_options({"enable_backward": False})
 
@@ -44,7 +44,7 @@ def factor_solve_kernel(
     out: wp.array2d(dtype=f64),
 ):
     """out[:, c] = A⁻¹ rhs[:, c] per rod with A = L diag(d) Lᵀ in the band storage of
-    :func:`warp_rods.linalg.ldlt_solve_kernel` (fixed DOFs: identity rows, zero result)."""
+    :func:`warp_rods.rod.linalg.ldlt_solve_kernel` (fixed DOFs: identity rows, zero result)."""
     rod = wp.tid()
     s = rod_dof_start[rod]
     n = 4 * rod_segments[rod] + 3
@@ -74,7 +74,7 @@ def factor_solve_kernel(
 def refactor(solver, state, control, terms) -> None:
     """Factor the plain Hessian H(q) at ``state`` into ``solver.factor`` (and its inertia into
     ``solver.negative_pivots``), as the solver's stability probe does."""
-    from .terms import Assembly
+    from ..terms import Assembly
 
     m = solver.model
     asm = Assembly(m)
@@ -118,7 +118,7 @@ def factor_solve(solver, control, rhs: np.ndarray) -> np.ndarray:
 
 
 def _gradient(model, state, control, terms) -> np.ndarray:
-    from .terms import Assembly
+    from ..terms import Assembly
 
     asm = Assembly(model)
     asm.zero(hessian=False)
@@ -133,8 +133,8 @@ def _gradient(model, state, control, terms) -> np.ndarray:
 def uniform_field_columns(model, state) -> np.ndarray:
     """∂g/∂B [N/T per DOF], (dof_count, 3): the magnetic gradient at unit fields e_x, e_y, e_z
     (exact: g is linear in a uniform B). Every rod gets the same unit field."""
-    from .fields import UniformField
-    from .terms.magnetic import MagneticTerm
+    from ..fields import UniformField
+    from ..terms.magnetic import MagneticTerm
 
     cols = np.empty((model.dof_count, 3))
     term = MagneticTerm()
@@ -152,7 +152,7 @@ def field_parameter_columns(model, state, control, set_parameters, p: np.ndarray
     ``set_parameters(p)`` writes the field parameters p into ``control.field`` in place; it is
     left at ``p`` on return. ``steps``: difference step per parameter (its own units).
     """
-    from .terms.magnetic import MagneticTerm
+    from ..terms.magnetic import MagneticTerm
 
     term = MagneticTerm()
     p = np.asarray(p, dtype=float)

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import warp as wp
 
-from ._types import BAND, f64
+from .._types import BAND, f64
 
 wp.set_module_options({"enable_backward": False})
 

@@ -13,10 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .fields import UniformField
+from ..fields import UniformField
 from .builder import DEFAULT_DENSITY, RodBuilder
 from .sections import CircularSection, RectangularSection
-from .validation import check_nonnegative, check_positive, check_vector
+from ..validation import check_nonnegative, check_positive, check_vector
 
 DEFAULT_LENGTH = 0.0246  # m
 DEFAULT_RADIUS = 0.4e-3  # m

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .validation import check_positive
+from ..validation import check_positive
 
 
 @dataclass(frozen=True)

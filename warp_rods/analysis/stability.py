@@ -10,7 +10,7 @@ import numpy as np
 import scipy.linalg
 
 from .checks import evaluate
-from .terms import default_terms
+from ..terms import default_terms
 
 
 def free_hessian(model, state, control, terms=None, rod: int = 0) -> np.ndarray:

@@ -1,7 +1,7 @@
 """Workspace maps by simulation: where can the tip go for a set of controls?
 
 A *sweep* is a picklable description (NumPy arrays and frozen dataclasses, no Warp arrays) of
-many reference cantilevers (clamped at the origin along +x, :class:`~warp_rods.presets.CantileverSpec`)
+many reference cantilevers (clamped at the origin along +x, :class:`~warp_rods.rod.presets.CantileverSpec`)
 that differ only in the control they see:
 
 * :class:`UniformSweep` — a uniform field, one direction per rod (unit vectors, world frame),
@@ -26,7 +26,7 @@ solver leaves the straight saddle along negative curvature; :func:`planar_sweep`
 images).
 
 **Scale-out.** A sweep is split into shards of consecutive rods (what
-:meth:`~warp_rods.builder.RodBuilder.finalize_shards` makes); each shard is one Dask task,
+:meth:`~warp_rods.rod.builder.RodBuilder.finalize_shards` makes); each shard is one Dask task,
 :func:`run_shard`, which builds its own model from the description (:class:`ShardRun`). :func:`run_sweep` runs the
 tasks in-process on Dask's threaded scheduler (default), on a ``distributed.LocalCluster``
 (``workers=K``), or on a running cluster (``scheduler=ADDRESS``). The per-rod arithmetic does not
@@ -44,9 +44,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .fields import Cuboid, Cylinder, check_magnet_clearance, rotation_from_axis, workspace_bounds
-from .presets import CantileverSpec
-from .validation import check_finite, check_int_at_least, check_positive
+from ..fields import Cuboid, Cylinder, check_magnet_clearance, rotation_from_axis, workspace_bounds
+from ..rod.presets import CantileverSpec
+from ..validation import check_finite, check_int_at_least, check_positive
 from .workspace_map import WorkspaceMap, merge_shards, sweep_key
 
 #: The reference cantilever's base (clamped at the origin along +x).
@@ -134,7 +134,7 @@ class UniformSweep:
         return self.directions * self.spec.field_for_load(float(self.loads[-1]))
 
     def make_field(self, start: int, stop: int, device: str):
-        from .fields import UniformField
+        from ..fields import UniformField
 
         return UniformField(self.field_vectors()[start:stop], stop - start, device)
 
@@ -182,7 +182,7 @@ class MagnetSweep:
         return k / self.ramp_steps, rec
 
     def make_field(self, start: int, stop: int, device: str):
-        from .fields import MagnetField
+        from ..fields import MagnetField
 
         return MagnetField(self.magnet, self.positions[start:stop], self.rotations[start:stop], bounds=self.bounds,
                            spacing=self.spacing, rod_count=stop - start, device=device)
@@ -313,9 +313,9 @@ class ShardRun:
 
     def __init__(self, sweep, start: int, stop: int, *, use_graph: bool = False, kernel_cache: str | None = None):
         _use_kernel_cache(kernel_cache)
-        from .presets import cantilever_model
-        from .solvers import SolverImplicit
-        from .terms import default_terms
+        from ..rod.presets import cantilever_model
+        from ..solvers import SolverImplicit
+        from ..terms import default_terms
 
         if not 0 <= start < stop <= sweep.rod_count:
             raise ValueError(f"shard range must satisfy 0 <= start < stop <= {sweep.rod_count}, got {start}:{stop}")

@@ -4,15 +4,15 @@ Given a target tip position (and optionally a tip direction) for the reference c
 (clamped at the origin along +x), find a uniform field (direction, strength) or a magnet pose
 (position, axis) that reaches it:
 
-1. start from the nearest sample of a workspace map (:mod:`warp_rods.workspace`, cached on disk
+1. start from the nearest sample of a workspace map (:mod:`warp_rods.design.workspace`, cached on disk
    by the callers), then
 2. refine by Levenberg–Marquardt through the equilibrium: each iterate relaxes the rod
    (warm-started from the last accepted equilibrium, so it stays on the branch that the map's
    continuation from the straight state found), the tip Jacobian comes from the implicit
-   function theorem with the converged Hessian factor (:mod:`warp_rods.sensitivity`), and
+   function theorem with the converged Hessian factor (:mod:`warp_rods.design.sensitivity`), and
    the step solves (JᵀJ + λ diag JᵀJ) Δp = −Jᵀr within the parameter bounds.
 3. The answer is checked by an independent solve: a fresh straight rod, load ramped from 0 to
-   the found control on the maps' schedule (:func:`warp_rods.workspace.continuation_loads`,
+   the found control on the maps' schedule (:func:`warp_rods.design.workspace.continuation_loads`,
    or the magnet sweeps' equal steps); its tip is what is reported.
 
 Parameters. Uniform field: p = (φ, ψ, Λ) with the field direction
@@ -35,7 +35,7 @@ from dataclasses import dataclass, field as dc_field
 
 import numpy as np
 
-from .validation import check_finite, check_int_at_least, check_positive
+from ..validation import check_finite, check_int_at_least, check_positive
 
 __all__ = ["InverseResult", "UniformInverse", "MagnetInverse", "solve", "solve_from_starts", "field_direction",
            "direction_angles", "check_target"]
@@ -92,7 +92,7 @@ class _Problem:
     """What the LM driver needs from a control family (one rod, one model, warm state)."""
 
     def __init__(self, spec, *, solver_tolerance: float, max_iterations: int):
-        from .presets import cantilever_model
+        from ..rod.presets import cantilever_model
 
         self.spec = spec
         self.length = spec.length
@@ -117,8 +117,8 @@ class _Problem:
 
     # shared --------------------------------------------------------------------------------
     def _setup_solver(self, control):
-        from .solvers import SolverImplicit
-        from .terms import default_terms
+        from ..solvers import SolverImplicit
+        from ..terms import default_terms
 
         self.control = control
         self.terms = default_terms(self.model, control)
@@ -176,7 +176,7 @@ class UniformInverse(_Problem):
 
     def __init__(self, spec, *, max_load: float = 1000.0, tolerance: float = 1e-10, max_iterations: int = 500):
         super().__init__(spec, solver_tolerance=tolerance, max_iterations=max_iterations)
-        from .fields import UniformField
+        from ..fields import UniformField
 
         self.max_load = check_positive("max_load", max_load)
         self.b_per_load = spec.field_for_load(1.0)
@@ -252,7 +252,7 @@ class MagnetInverse(_Problem):
                  max_iterations: int = 500):
         super().__init__(spec, solver_tolerance=tolerance, max_iterations=max_iterations)
         self.ramp_steps = check_int_at_least("ramp_steps", ramp_steps, 1)
-        from .fields import MagnetField, check_magnet_clearance, rotation_from_axis
+        from ..fields import MagnetField, check_magnet_clearance, rotation_from_axis
         from .workspace import REACH_MARGIN, ROD_BASE
 
         self.magnet = magnet
@@ -295,7 +295,7 @@ class MagnetInverse(_Problem):
         self.field.set(position=p[:3], axis=self._axis(p[3], p[4]))
 
     def feasible(self, p) -> bool:
-        from .fields import check_magnet_clearance, rotation_from_axis
+        from ..fields import check_magnet_clearance, rotation_from_axis
         from .workspace import ROD_BASE
 
         local = rotation_from_axis(self._axis(p[3], p[4])).T @ (np.asarray(ROD_BASE) - np.asarray(p[:3]))

@@ -1,7 +1,7 @@
 """Model / State / Control for batches of discrete elastic rods.
 
 * :class:`Model`: the device arrays that do not change during a solve, built by
-  :class:`warp_rods.builder.RodBuilder` (indices from :mod:`warp_rods.topology`).
+  :class:`warp_rods.rod.builder.RodBuilder` (indices from :mod:`warp_rods.rod.topology`).
 * :meth:`Model.state` makes a :class:`State` (node positions, twist angles, reference frames).
 * :meth:`Model.control` makes a :class:`Control`: the time-varying inputs (applied field, base pose).
 
@@ -16,7 +16,7 @@ import math
 import numpy as np
 import warp as wp
 
-from ._types import f64, vec3
+from .._types import f64, vec3
 from .frames import transport
 from .topology import NODE_CLAMP, NODE_END, NODE_INTERIOR, Topology  # noqa: F401 (NODE_*: re-exported)
 from .control import Control  # noqa: F401 (re-exported: model.control() makes one)
@@ -38,9 +38,9 @@ class Model:
     ``rod_segments``, ``rod_length`` [m], ``rod_force_scale`` E·I/L² [N], ``rod_moment_scale``
     E·I/L [N·m] (E·I the smaller bending stiffness), ``rod_stiffness_ratio`` E·A·L²/(E·I).
     Per-DOF: ``dof_fixed`` (1 where the clamp or a pin fixes the DOF), ``dof_rod``.
-    Index maps (:mod:`warp_rods.topology`): ``edge_node`` (first node of each edge), ``node_edge``
+    Index maps (:mod:`warp_rods.rod.topology`): ``edge_node`` (first node of each edge), ``node_edge``
     (edge starting at each node, −1 at a rod's last node); ``topology`` holds them all on the host.
-    Per rod on the host: ``rods`` (the builder's :class:`~warp_rods.builder.RodSpec` records),
+    Per rod on the host: ``rods`` (the builder's :class:`~warp_rods.rod.builder.RodSpec` records),
     :meth:`section`, :meth:`pinned_nodes`, :meth:`is_clamped`.
     """
 
@@ -187,7 +187,7 @@ class Model:
         self.base_position_np = np.array([r.rest_positions[0] for r in rods])
         self.base_frame_np = np.array([r.base_frame for r in rods])
 
-        from .terms.bend_twist import compute_strains  # terms never import this module back
+        from ..terms.bend_twist import compute_strains  # terms never import this module back
 
         rest_state = self.state()
         compute_strains(self, rest_state, self.control(), self.rest_strain)

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import warp as wp
 
-from ._types import f64, vec3
+from .._types import f64, vec3
 from .frames import orthonormalize, parallel_transport, reference_twist
 from .linalg import MODE_IDLE
 from .topology import NODE_CLAMP

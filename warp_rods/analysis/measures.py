@@ -7,8 +7,8 @@ import math
 
 import numpy as np
 
-from .terms import default_terms
-from .terms.bend_twist import compute_strains
+from ..terms import default_terms
+from ..terms.bend_twist import compute_strains
 
 
 def centerline(model, state, rod: int = 0) -> np.ndarray:
@@ -62,7 +62,7 @@ def strains(model, state, control) -> np.ndarray:
     """(κ1, κ2, τ) per node, integrated over each node's Voronoi length (dimensionless, rad)."""
     import warp as wp
 
-    from ._types import vec3
+    from .._types import vec3
 
     out = wp.zeros(model.node_count, dtype=vec3, device=model.device)
     compute_strains(model, state, control, out)
