@@ -114,6 +114,85 @@ def test_accepted_steps_never_increase_energy():
     assert e[-1] < e[0]
 
 
+def _buckling_beam_at(load, warm_from=0.98):
+    """The Fig. 8 beam (scenes.buckling) warm-started from the straight equilibrium at
+    ``warm_from``·π²/4, as the scene's sweep does, then relaxed at ``load``."""
+    from scenes.buckling import beam_spec
+
+    spec = beam_spec(100)
+    model = cantilever_model(spec)
+    field = planar_field(spec, math.pi, warm_from * analytic.critical_load())
+    control = model.control(field)
+    solver = wr.SolverImplicit(model, tolerance=1e-8)
+    state = model.state()
+    assert solver.relax(state, control).converged
+    field.set(planar_field(spec, math.pi, load).values)
+    result = solver.relax(state, control)
+    t = state.tangent.numpy()[-1]
+    return model, spec, result, abs(math.atan2(t[1], t[0]))
+
+
+@pytest.mark.parametrize("offset", [-1e-6, 0.0, 1e-6])
+def test_pitchfork_converges_to_the_buckled_amplitude(offset):
+    """At Λ = π²/4 (1 + offset), 2e-5 above the discrete critical load Λ_h (N = 100), the
+    equilibrium is nearly degenerate (H almost singular, quartic energy along the buckling mode).
+    The solver must converge to tolerance on the buckled branch: θ_L² = c (Λ − Λ_h), c from the
+    closed form (eq. 56) near onset, Λ_h the discrete critical load from linear stability. Measured
+    agreement 2.5e-4 (c differs from the discrete slope by O(h²) and O(Λ − Λ_h)); tolerance 2e-3.
+    Catches: the probe's Newton correction at a near-singular H overshooting the tolerance and
+    ending NOT_CONVERGED (the scene's exit 1 at Λ = π²/4), and the residual test alone accepting
+    a state 25 % short of the amplitude (what happened at 1 + 1e-6 with a residual of 8e-9)."""
+    lam = analytic.critical_load() * (1.0 + offset)
+    model, spec, result, theta = _buckling_beam_at(lam)
+    assert result.converged, (result.status, result.residual, result.iterations)
+    assert result.residual[0] <= result.tolerance[0]
+    lam_h = critical_field_scale(model, model.state(), model.control(planar_field(spec, math.pi, 1.0)))
+    d = 1e-3
+    c = analytic.tip_angle(math.pi, analytic.critical_load() * (1 + d)) ** 2 / (analytic.critical_load() * d)
+    assert lam > lam_h
+    assert abs(theta / math.sqrt(c * (lam - lam_h)) - 1.0) < 2e-3, theta
+
+
+def test_at_the_discrete_critical_load_the_straight_rod_is_kept():
+    """At Λ_h itself (H singular at the straight state, the bifurcation point) the straight rod
+    is an exact equilibrium: reported converged (marginally stable: no energy decrease along the
+    null direction), residual within tolerance, tip angle 0 to round-off; 1e-6 above Λ_h it
+    buckles to θ_L = √(c·1e-6·Λ_h) within 1 % (the quartic model's slope, measured 5e-4).
+    Catches an escape that leaves a marginal equilibrium by a round-off energy "decrease", and a
+    solver that stops on the residual at the straight state where it is unstable."""
+    from scenes.buckling import beam_spec
+
+    spec = beam_spec(100)
+    model = cantilever_model(spec)
+    lam_h = critical_field_scale(model, model.state(), model.control(planar_field(spec, math.pi, 1.0)))
+    _, _, result, theta = _buckling_beam_at(lam_h)
+    assert result.converged and result.residual[0] <= result.tolerance[0]
+    assert theta < 1e-12
+    _, _, result, theta = _buckling_beam_at(lam_h * (1 + 1e-6))
+    assert result.converged and result.escapes[0] >= 1
+    d = 1e-3
+    c = analytic.tip_angle(math.pi, analytic.critical_load() * (1 + d)) ** 2 / (analytic.critical_load() * d)
+    assert abs(theta / math.sqrt(c * 1e-6 * lam_h) - 1.0) < 1e-2, theta
+
+
+def test_iteration_cap_at_a_pitchfork_says_the_hessian_is_singular():
+    """Stopped by the cap (7 iterations) while the residual is within tolerance but the Newton
+    decrement is not (near-singular H at Λ = π²/4 (1 + 1e-6)): the status is SINGULAR, not a bare
+    NOT_CONVERGED, and raise_if_failed names it. Catches a cap that silently reports the state
+    converged (its residual is below tolerance) or gives no reason."""
+    from scenes.buckling import beam_spec
+    from warp_rods.solvers import SINGULAR
+
+    spec = beam_spec(100)
+    model = cantilever_model(spec)
+    control = model.control(planar_field(spec, math.pi, analytic.critical_load() * (1 + 1e-6)))
+    result = wr.SolverImplicit(model, max_iterations=7).relax(model.state(), control)
+    assert result.status_codes[0] == SINGULAR, result.status
+    assert result.residual[0] <= result.tolerance[0] and not result.converged
+    with pytest.raises(RuntimeError, match="singular Hessian"):
+        result.raise_if_failed()
+
+
 def test_iteration_cap_reports_not_converged():
     spec = CantileverSpec(segments=40)
     model, state, control, result = relax_planar(spec, math.radians(135), 10.0, max_iterations=2)

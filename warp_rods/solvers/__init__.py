@@ -3,6 +3,6 @@
 from .explicit import SolverExplicit
 from .implicit import SolverImplicit
 from .parallel import relax_parallel
-from .result import CONVERGED, DIVERGED, FAILED, NOT_CONVERGED, STATUS_NAMES, RelaxResult
+from .result import CONVERGED, DIVERGED, FAILED, NOT_CONVERGED, SINGULAR, STATUS_NAMES, RelaxResult
 
-__all__ = ["SolverImplicit", "SolverExplicit", "relax_parallel", "RelaxResult", "CONVERGED", "NOT_CONVERGED", "DIVERGED", "FAILED", "STATUS_NAMES"]
+__all__ = ["SolverImplicit", "SolverExplicit", "relax_parallel", "RelaxResult", "CONVERGED", "NOT_CONVERGED", "DIVERGED", "FAILED", "SINGULAR", "STATUS_NAMES"]

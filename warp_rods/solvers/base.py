@@ -160,6 +160,10 @@ class RelaxSolver:
         """What one graph replay does: ``iterations_per_replay`` iterations (default: one step)."""
         self.step(state, control)
 
+    def running_codes(self) -> np.ndarray:
+        """Status reported for rods the iteration cap stopped (default NOT_CONVERGED for all)."""
+        return np.full(self.model.rod_count, NOT_CONVERGED, dtype=np.int32)
+
     def iteration_counts(self) -> tuple[np.ndarray, np.ndarray]:
         """(iterations per rod, escapes per rod) of the last relax, for the report."""
         raise NotImplementedError
@@ -354,7 +358,7 @@ class RelaxSolver:
         self.active.fill_(1)
         self.evaluate_residual(state, control)
         status = self.status.numpy().copy()
-        codes = np.where(status == RUNNING, NOT_CONVERGED, status)
+        codes = np.where(status == RUNNING, self.running_codes(), status)
         # safety net: never call a rod converged whose final residual is far above its tolerance
         res = self.residual.numpy()
         codes = np.where((codes == CONVERGED) & ~(res <= 10.0 * self.tolerance_effective), NOT_CONVERGED, codes)

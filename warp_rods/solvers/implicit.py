@@ -28,8 +28,13 @@ The position update is a *retraction*: each edge gets the direction of e + δe a
 ℓ + t·δe (first-order identical to x + δ, but a finite rotation does not stretch stiff edges),
 with reference frames moved by parallel transport.
 
-At a stationary point the Hessian itself is factored: positive pivots only ⇒ converged (a stable
-equilibrium); a negative pivot ⇒ the state is a saddle (e.g. a straight rod in an antiparallel
+At a stationary point (residual within tolerance) the Hessian itself is factored. Positive pivots
+only: a stable equilibrium, converged when the Newton decrement gᵀH⁻¹g is within
+``DECREMENT_TOLERANCE``·tolerance²·E·I/L as well (or below the energy's round-off); otherwise H is
+nearly singular (a pitchfork, where the energy is quartic along the buckling mode and the residual
+no longer bounds the distance to the equilibrium) and the iteration goes on: the Newton correction
+is taken and probed again, or, where it raised the energy, damped steps continue below the
+tolerance. A rod the cap stops in that regime is reported SINGULAR. A negative pivot ⇒ the state is a saddle (e.g. a straight rod in an antiparallel
 field above the buckling load) and the solver steps along the negative-curvature direction
 L⁻ᵀe_k, with the sign that lowers the energy. No imperfection needs to be seeded.
 
@@ -48,7 +53,7 @@ from ..rod.linalg import MODE_IDLE, MODE_PROBE, MODE_STEP, ldlt_solve_kernel
 from ..terms.assembly import zero
 from ..validation import check_int_at_least, check_positive
 from .base import RelaxSolver, residual_kernel
-from .result import CONVERGED, DIVERGED, FAILED, NOT_CONVERGED, RUNNING, RelaxResult  # noqa: F401
+from .result import CONVERGED, DIVERGED, FAILED, NOT_CONVERGED, RUNNING, SINGULAR, RelaxResult  # noqa: F401
 
 wp.set_module_options({"enable_backward": False})
 
@@ -62,6 +67,12 @@ INDEFINITE_RESIDUAL = 100.0
 #: 1/10 instead of Nielsen's 1/3: with the mass-like metric a good model (ρ ≈ 1) reaches the Newton
 #: regime in 2–3 steps instead of 5–6 (N = 100, 135°, Λ = 10: 10 iterations instead of 11).
 MU_SHRINK = 0.1
+#: A stable stationary point is converged when its Newton decrement gᵀH⁻¹g is at most this multiple
+#: of tolerance²·(E·I/L) (or below the energy's round-off): what a residual at the tolerance implies
+#: where the stiffness is O(E·I/L³) per L² of displacement. Measured on the buckling beam at
+#: Λ_cr(1 + 1e-6): the residual test alone stopped at 75 % of the buckled amplitude (decrement 3e6×
+#: this bound); a converged well-conditioned cantilever has decrements ~1e-20, far below.
+DECREMENT_TOLERANCE = 1.0
 #: Smallest μ_start/μ0 of a warm start (initial residual ≪ the largest this solver has started from).
 WARM_MU_RATIO = wp.constant(f64(0.01))
 
@@ -78,6 +89,8 @@ def choose_mode_kernel(
     mode: wp.array(dtype=wp.int32),
     mu: wp.array(dtype=f64),
     residual_reference: wp.array(dtype=f64),
+    corrected: wp.array(dtype=wp.int32),
+    singular: wp.array(dtype=wp.int32),
 ):
     rod = wp.tid()
     if status[rod] != 0:
@@ -93,9 +106,15 @@ def choose_mode_kernel(
             residual_reference[rod] = ref
             if ref > f64(0.0):
                 mu[rod] = mu0 * wp.max(wp.min(r / ref, f64(1.0)), WARM_MU_RATIO)
-    if residual[rod] <= tolerance[rod]:
+    if residual[rod] <= tolerance[rod] and corrected[rod] != 2:
         mode[rod] = MODE_PROBE
     else:
+        # above tolerance, or within it where the last probe's Newton correction still had a
+        # decrement above the threshold but raised the energy (a nearly singular H at a
+        # pitchfork: quartic energy along the soft mode): a damped step
+        if residual[rod] > tolerance[rod]:
+            corrected[rod] = 0
+            singular[rod] = 0
         mode[rod] = MODE_STEP
 
 
@@ -119,6 +138,9 @@ def accept_kernel(
     residual: wp.array(dtype=f64),
     indefinite_residual: f64,
     mu_shrink: f64,
+    tolerance: wp.array(dtype=f64),
+    energy_scale: wp.array(dtype=f64),
+    decrement_tolerance: f64,
     # outputs
     residual_start: wp.array(dtype=f64),
     mu: wp.array(dtype=f64),
@@ -128,6 +150,8 @@ def accept_kernel(
     status: wp.array(dtype=wp.int32),
     rod_iterations: wp.array(dtype=wp.int32),
     escapes: wp.array(dtype=wp.int32),
+    corrected: wp.array(dtype=wp.int32),
+    singular: wp.array(dtype=wp.int32),
 ):
     rod = wp.tid()
     m = mode[rod]
@@ -146,8 +170,25 @@ def accept_kernel(
             # computed (its trial state and energy exist), unless it raised the energy beyond
             # round-off. For tiny loads, whose initial residual is already below the absolute
             # tolerance, this one step is what makes the shape right.
+            # Newton decrement gᵀH⁻¹g in units of the rod's energy scale: the energy-norm distance
+            # to the equilibrium. A residual within tolerance bounds it only where H is well
+            # conditioned; near a pitchfork (H nearly singular) a state 25 % short of the buckled
+            # amplitude has a residual below 1e-8, so the decrement is tested as well.
+            dec = -g_dot_delta[rod]
+            far = dec > wp.max(tol_e, decrement_tolerance * tolerance[rod] * tolerance[rod] * energy_scale[rod])
+            if far:
+                singular[rod] = 1  # reported if the cap stops the rod before the decrement test passes
             if wp.isfinite(e1) and e1 <= e0 + tol_e:
                 accepted[rod] = 1
+                if far:
+                    # the corrected state is not known to be close: probe again there (or, if its
+                    # residual left the tolerance, damped steps go on)
+                    corrected[rod] = 1
+                    return
+            elif far:
+                # Newton's step overshoots along the soft mode (raised the energy): damped steps
+                corrected[rod] = 2
+                return
             status[rod] = 1  # converged at a stable equilibrium
             return
         # escape along negative curvature: accept any energy decrease, else halve the step
@@ -187,6 +228,8 @@ def accept_kernel(
         ok = False  # a term cut the step to (almost) nothing: no progress, a rejected step
     if ok and rho > f64(0.0):
         accepted[rod] = 1
+        if corrected[rod] == 2:
+            corrected[rod] = 0  # a damped step below tolerance taken: probe again
         if scale[rod] >= f64(0.5):
             c = f64(2.0) * rho - f64(1.0)
             mu[rod] = wp.max(mu[rod] * wp.max(mu_shrink, f64(1.0) - c * c * c), mu_min)
@@ -221,9 +264,13 @@ def init_rods_kernel(
     rod_iterations: wp.array(dtype=wp.int32),
     escapes: wp.array(dtype=wp.int32),
     tolerance: wp.array(dtype=f64),
+    corrected: wp.array(dtype=wp.int32),
+    singular: wp.array(dtype=wp.int32),
 ):
     rod = wp.tid()
     status[rod] = 0
+    corrected[rod] = 0
+    singular[rod] = 0
     if not wp.isfinite(energy[rod]):
         status[rod] = 3  # diverged: the initial state is not finite
     mu[rod] = mu0
@@ -338,6 +385,7 @@ class SolverImplicit(RelaxSolver):
         self.mu_max = 1e16
         self.indefinite_residual = INDEFINITE_RESIDUAL
         self.mu_shrink = MU_SHRINK
+        self.decrement_tolerance = DECREMENT_TOLERANCE
         dev = model.device
         rc = model.rod_count
         self.factor = wp.zeros((model.dof_count, BAND + 1), dtype=f64, device=dev)
@@ -350,6 +398,10 @@ class SolverImplicit(RelaxSolver):
         self.mode, self.accepted = z(wp.int32), z(wp.int32)
         self.negative_pivots, self.most_negative = z(wp.int32), z(wp.int32)
         self.rod_iterations, self.escapes = z(wp.int32), z(wp.int32)
+        # 1: a probe's Newton correction taken but not confirmed (probe again); 2: it overshot
+        # (damped steps below tolerance). singular: a probe's decrement test failed since the
+        # residual last left the tolerance (reported as SINGULAR if the cap stops the rod)
+        self.corrected, self.singular = z(wp.int32), z(wp.int32)
         self.step_limit, self.limited = z(), z(wp.int32)
         self.residual_start = z()
         self.residual_reference = z()  # largest initial residual per rod so far (warm starts)
@@ -382,7 +434,7 @@ class SolverImplicit(RelaxSolver):
         wp.synchronize_device(m.device)
         wp.launch(init_rods_kernel, dim=m.rod_count, inputs=[a.energy, self._tolerance_in, f64(self._mu0(control))],
                   outputs=[self.status, self.mu, self.nu, self.step_scale, self.rod_iterations, self.escapes,
-                           self.tolerance_rod], device=m.device)
+                           self.tolerance_rod, self.corrected, self.singular], device=m.device)
         wp.launch(status_active_kernel, dim=m.rod_count, inputs=[self.status], outputs=[self.active],
                   device=m.device)
 
@@ -403,7 +455,7 @@ class SolverImplicit(RelaxSolver):
                           m.rod_moment_scale, self.active], outputs=[self.residual], device=dev)
         wp.launch(choose_mode_kernel, dim=m.rod_count,
                   inputs=[self.status, self.residual, self.tolerance_rod, a.energy, self.rod_iterations, f64(self._mu0(control))],
-                  outputs=[self.mode, self.mu, self.residual_reference], device=dev)
+                  outputs=[self.mode, self.mu, self.residual_reference, self.corrected, self.singular], device=dev)
         wp.launch(ldlt_solve_kernel, dim=m.rod_count,
                   inputs=[a.band, a.grad, control.dof_fixed, m.rod_dof_start, m.rod_segments, self._damping(control),
                           m.rod_damping_twist, self.mode, self.mu],
@@ -431,9 +483,10 @@ class SolverImplicit(RelaxSolver):
         wp.launch(accept_kernel, dim=m.rod_count,
                   inputs=[self.mode, a.energy, a.energy_abs, self.energy_trial, self.g_dot_delta, self.delta_d_delta,
                           self.negative_pivots, self.scale, f64(self.mu_max), f64(self.mu_min),
-                          self.residual, f64(self.indefinite_residual), f64(self.mu_shrink)],
+                          self.residual, f64(self.indefinite_residual), f64(self.mu_shrink), self.tolerance_rod,
+                          m.rod_moment_scale, f64(self.decrement_tolerance)],
                   outputs=[self.residual_start, self.mu, self.nu, self.step_scale, self.accepted, self.status, self.rod_iterations,
-                           self.escapes], device=dev)
+                           self.escapes, self.corrected, self.singular], device=dev)
         wp.launch(commit_kernel, dim=m.node_count,
                   inputs=[self.accepted, m.node_rod, m.node_edge, tr.x, tr.theta, tr.tangent,
                           tr.ref_d1, tr.ref_twist],
@@ -464,6 +517,11 @@ class SolverImplicit(RelaxSolver):
                           self.mode, m.rod_node_start, m.rod_edge_start, m.rod_dof_start, m.rod_segments,
                           m.node_kind, self.linear_update, control.base_d1, control.base_tangent],
                   outputs=[trial.x, trial.theta, trial.tangent, trial.ref_d1, trial.ref_twist], device=m.device)
+
+    def running_codes(self):
+        """A rod stopped within the residual tolerance but not the decrement one is SINGULAR."""
+        sing = (self.singular.numpy() != 0) & (self.residual.numpy() <= self.tolerance_effective)
+        return np.where(sing, SINGULAR, NOT_CONVERGED).astype(np.int32)
 
     def iteration_counts(self):
         return self.rod_iterations.numpy().copy(), self.escapes.numpy().copy()

@@ -11,6 +11,10 @@ CONVERGED = 1
 NOT_CONVERGED = 2
 DIVERGED = 3
 FAILED = 4
+#: Stopped by the iteration cap at a state whose residual is within tolerance while its Newton
+#: decrement is not: the Hessian is nearly singular there (a bifurcation point) and the iteration
+#: converges only linearly. Not converged.
+SINGULAR = 5
 
 STATUS_NAMES = {
     RUNNING: "running",
@@ -18,6 +22,7 @@ STATUS_NAMES = {
     NOT_CONVERGED: "not converged",
     DIVERGED: "diverged",
     FAILED: "failed",
+    SINGULAR: "not converged (singular Hessian)",
 }
 
 
@@ -27,7 +32,9 @@ class RelaxResult:
 
     Attributes:
         status_codes: CONVERGED (1), NOT_CONVERGED (2: iteration cap), DIVERGED (3: non-finite
-            state), FAILED (4: the step could not be made to decrease the energy).
+            state), FAILED (4: the step could not be made to decrease the energy), SINGULAR (5: the
+            cap stopped a rod within the residual tolerance but not the Newton-decrement one, at a
+            nearly singular Hessian).
         iterations: pseudo-time steps taken per rod.
         residual: largest generalised force at the returned state, dimensionless (E·I/L², E·I/L).
         energy: total energy per rod [J].
