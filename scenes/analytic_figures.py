@@ -25,9 +25,12 @@ import numpy as np
 import analytic as an
 from scenes.common import create_parser, plot_path, print_table, run_scene, write_json
 
-# Sec. 3.1/3.3 material and beam (Zhao et al. 2019): G = 303 kPa, M = 144 kA/m, L/C = 20.5
+# Sec. 3.1/3.3 material and beam (Zhao et al. 2019): G = 303 kPa, M = 114 kA/m, L/C = 20.5
 SHEAR_MODULUS = 303e3  # Pa
-MAGNETIZATION = 144e3  # A/m
+MAGNETIZATION = 114e3  # A/m. The paper (Sec. 3.1) prints M = 144 kA/m, a typo: Zhao et al., JMPS 2019, whose samples it uses,
+# print |Br| = 0.143 T, i.e. M = Br/mu0 = 114 kA/m, and 114 kA/m is what gives the paper's own buckling
+# field of 3.9 mT (eq. 59 with G = 303 kPa, E = 3G, L/C = 20.5: B_cr = 0.0014678 G/M = 3.90 mT; 144 kA/m
+# would give 3.09 mT).
 LENGTH_OVER_THICKNESS = 20.5
 # Fig. 10 targets as printed in Sec. 4.2: Q1 (-0.5, 0.5) at phi = 180 deg, Q2 (-0.55, 0.55)
 # at phi = 165 deg, Q3 (-0.6, 0.6); fields (MB/G)(L/D)^2 = 2.96, 4.71, 12.71.
@@ -58,7 +61,7 @@ def _envelope_crossing(direction: float, max_load: float) -> tuple[float, float,
     return phi, x, y
 
 
-def key_numbers() -> dict:
+def key_numbers(magnetization: float = MAGNETIZATION) -> dict:
     """Critical load/field (eqs. 58-59), stretch (eq. 55), Fig. 9 and Fig. 10 checks."""
     out: dict = {}
     out["critical_load"] = an.critical_load()
@@ -66,9 +69,10 @@ def key_numbers() -> dict:
     out["critical_mb_over_g_LC20.5"] = mbg_cr
     # SI: any rectangle W x C with L = 20.5 C, E = 3G (B_cr does not depend on W, C).
     c, w = 1e-3, 5e-3
-    b_cr = an.critical_field(MAGNETIZATION, 3.0 * SHEAR_MODULUS, w * c**3 / 12.0, w * c, LENGTH_OVER_THICKNESS * c)
+    b_cr = an.critical_field(magnetization, 3.0 * SHEAR_MODULUS, w * c**3 / 12.0, w * c, LENGTH_OVER_THICKNESS * c)
+    out["magnetization_A_per_m"] = magnetization
     out["critical_field_T"] = b_cr
-    out["critical_field_paper_T"] = 3.9e-3  # printed in Sec. 3.3; eq. 59 with the stated G, M gives b_cr
+    out["critical_field_paper_T"] = 3.9e-3  # printed in Sec. 3.3: eq. 59 with M = 114 kA/m (see MAGNETIZATION)
     out["stretch_at_mb_over_g_0.02"] = an.uniaxial_stretch(0.02)
     fig9 = {}
     for deg in (60.0, 120.0):
@@ -264,12 +268,17 @@ def plot_fig10(path: str, numbers: dict) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = create_parser(__doc__.splitlines()[0])
+    parser.add_argument("--magnetization", type=float, default=MAGNETIZATION,
+                        help="M [A/m] of the B_cr figure (Zhao et al. 2019: 114e3; the paper's misprint: 144e3)")
     args = parser.parse_args(argv)
+    from warp_rods.validation import check_positive
+
+    check_positive("magnetization", args.magnetization, "A/m")
     if args.plot is not None and args.plot.lower().endswith(".png"):
         raise ValueError(f"--plot must be a directory for this multi-figure scene; got {args.plot!r}")
     plot_dir = args.plot if args.plot is not None else os.path.join("out", "analytic")
 
-    numbers = key_numbers()
+    numbers = key_numbers(args.magnetization)
     paths = {
         "fig6": plot_path(plot_dir, "fig6_tip_vs_load.png"),
         "fig9": plot_path(plot_dir, "fig9_workspace.png"),
@@ -285,7 +294,8 @@ def main(argv: list[str] | None = None) -> int:
         rows = [
             ["critical load pi^2/4 (eq. 58)", numbers["critical_load"], "pi^2/4"],
             ["MB_cr/G, L/C = 20.5 (eq. 59)", numbers["critical_mb_over_g_LC20.5"], "0.00147"],
-            ["B_cr [mT], G = 303 kPa, M = 144 kA/m", numbers["critical_field_T"] * 1e3, "3.9 (printed; eq. 59 gives 3.09)"],
+            [f"B_cr [mT], G = 303 kPa, M = {args.magnetization * 1e-3:g} kA/m", numbers["critical_field_T"] * 1e3,
+             "3.9 (with M = 114 kA/m)"],
             ["stretch at MB/G = 0.02 (eq. 55)", numbers["stretch_at_mb_over_g_0.02"], "1.0067"],
             ["(MB/G)(L/D)^2 for theta_L = 60 deg", f9["field_for_theta_60deg"], "0.53"],
             ["(MB/G)(L/D)^2 for theta_L = 120 deg", f9["field_for_theta_120deg"], "0.87"],

@@ -1,6 +1,6 @@
 """Buckling of a hard-magnetic beam in an antiparallel field (Sec. 3.3, eqs. 56–59, Fig. 8).
 
-The rectangular beam of Sec. 3.3 (L/C = 20.5, G = 303 kPa, E = 3G, M = 144 kA/m, magnetised
+The rectangular beam of Sec. 3.3 (L/C = 20.5, G = 303 kPa, E = 3G, M = 114 kA/m, magnetised
 along its axis) with the field along −x. Reports the critical load three ways — linear stability
 of the straight state (smallest stiffness eigenvalue crossing zero), the onset in a quasi-static
 sweep of B, and the closed form π²/4 — and the post-buckled tip angles against eq. 56.
@@ -21,7 +21,10 @@ LENGTH = 0.0246  # m
 SLENDERNESS = 20.5  # L/C, Sec. 3.3
 WIDTH = 5.0e-3  # m (does not enter the planar problem)
 SHEAR_MODULUS = 303e3  # Pa
-MAGNETIZATION = 144e3  # A/m
+MAGNETIZATION = 114e3  # A/m. The paper (Sec. 3.1) prints M = 144 kA/m, a typo: Zhao et al., JMPS 2019, whose samples it uses,
+# print |Br| = 0.143 T, i.e. M = Br/mu0 = 114 kA/m, and 114 kA/m is what gives the paper's own buckling
+# field of 3.9 mT (eq. 59 with G = 303 kPa, E = 3G, L/C = 20.5: B_cr = 0.0014678 G/M = 3.90 mT; 144 kA/m
+# would give 3.09 mT).
 
 
 def build_parser():
@@ -32,15 +35,18 @@ def build_parser():
                    help="misalign the field from antiparallel by this angle [deg] (0: exact; the solver "
                         "leaves the unstable straight state along negative curvature)")
     p.add_argument("--tolerance", type=float, default=1e-8, help="residual tolerance")
+    p.add_argument("--magnetization", type=float, default=MAGNETIZATION,
+                   help="remanent magnetisation M [A/m] (Zhao et al. 2019: 114e3; the paper's misprint: 144e3); "
+                        "sets only B_cr in mT, Lambda is dimensionless")
     return p
 
 
-def beam_spec(segments: int):
+def beam_spec(segments: int, magnetization: float = MAGNETIZATION):
     from warp_rods.rod.presets import CantileverSpec
 
     return CantileverSpec(length=LENGTH, segments=segments, radius=None, width=WIDTH,
                           thickness=LENGTH / SLENDERNESS, youngs_modulus=3.0 * SHEAR_MODULUS, poisson_ratio=0.5,
-                          magnetization=MAGNETIZATION)
+                          magnetization=magnetization)
 
 
 def plot(path, loads, sim_theta, sim_dy, crit, to_mbg):
@@ -79,7 +85,8 @@ def main(argv=None) -> int:
     from warp_rods.validation import check_device, check_int_at_least, check_positive, check_range
 
     device = check_device(args.device)
-    spec = beam_spec(check_int_at_least("segments", args.segments, 2))
+    spec = beam_spec(check_int_at_least("segments", args.segments, 2),
+                     check_positive("magnetization", args.magnetization, "A/m"))
     max_load = check_positive("max_load", args.max_load)
     imperfection = math.radians(check_range("imperfection_deg", args.imperfection_deg, 0.0, 10.0))
     phi = math.pi - imperfection
@@ -167,7 +174,8 @@ def main(argv=None) -> int:
             ["Λ_cr, quasi-static sweep", f"{crit_sweep:.6f}  ({(crit_sweep / lam_cr - 1) * 100:+.3f} %)"],
             ["Λ_cr, closed form π²/4 (eq. 58)", f"{lam_cr:.6f}"],
             ["MB_cr/G (eq. 59: π²C²/(16L²))", f"{to_mbg(crit_eigen):.6f} (closed form {out['analytic_critical_mb_over_g']:.6f})"],
-            ["B_cr for G = 303 kPa, M = 144 kA/m", f"{b_cr * 1e3:.3f} mT (the paper prints 3.9 mT; its constants give 3.09)"],
+            [f"B_cr for G = 303 kPa, M = {spec.magnetization * 1e-3:g} kA/m",
+             f"{b_cr * 1e3:.3f} mT (the paper prints 3.9 mT, from M = 114 kA/m; see MAGNETIZATION)"],
         ])
         print()
         print_table(["load Λ", "MB/G", "tip angle [deg]", "closed form", "error [deg]", "status"],

@@ -230,7 +230,7 @@ def main(argv=None) -> int:
     if args.viewer == "viser":
         from scenes.navigate_live import run_live
 
-        res = run_live(args, case, route, nav)
+        res = run_live(args, case, route, nav, build_navigator)
     else:
         nav._t0 = time.perf_counter()
         res = nav.run(args.max_steps, progress=not args.quiet)

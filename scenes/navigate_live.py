@@ -33,73 +33,95 @@ def _status(nav) -> str:
     return "  \n".join(lines)
 
 
-def run_live(args, case, route, nav):
-    """Serve the viewer and run until Ctrl-C (or ``args.seconds``); returns the last navigation's result."""
-    from scenes.navigate import build_navigator
-    from warp_rods.navigation.cases import plan
-    from warp_rods.navigation.steering import MAGNET_MOMENT
-    from warp_rods.viewer import ViewerViser
+class LiveSession:
+    """The live loop's state and one pass of it (:meth:`tick`), so that a test can drive it without
+    a browser: ``rebuild(args, case, route)`` makes a new Navigator (``scenes.navigate``'s
+    ``build_navigator``, passed in: this module does not import ``scenes.navigate``, which imports it)."""
 
-    viewer = ViewerViser(nav.insertion.model, port=args.port, scale=1e3)
-    lumen = case.lumen
-    viewer.set_vessel(lumen.vertices, lumen.faces, cap_faces=lumen.cap_faces)
-    rate = max(1.0, min(60.0, args.speed_mm_s / args.increment_mm))
-    controls = viewer.add_controls(targets=list(case.targets), target=case.target_name, source=args.source,
-                                   motion="insert", increment_mm=args.increment_mm, increments_per_s=rate,
-                                   auto_steer=True, friction=args.friction)
+    def __init__(self, args, case, route, nav, rebuild, viewer=None):
+        from warp_rods.viewer import ViewerViser
 
-    def show_plan():
-        viewer.set_route(route.points)
-        viewer.set_target(case.target, radius_m=nav.reach_tolerance, name=case.target_name)
+        self.args, self.case, self.route, self.nav, self.rebuild = args, case, route, nav, rebuild
+        # The user's --length (None: from the route); a new target's route sets a new default length.
+        self.length_arg = args.length
+        self.viewer = viewer if viewer is not None else ViewerViser(nav.insertion.model, port=args.port, scale=1e3)
+        lumen = case.lumen
+        self.viewer.set_vessel(lumen.vertices, lumen.faces, cap_faces=lumen.cap_faces)
+        rate = max(1.0, min(60.0, args.speed_mm_s / args.increment_mm))
+        self.controls = self.viewer.add_controls(targets=list(case.targets), target=case.target_name,
+                                                 source=args.source, motion="insert", increment_mm=args.increment_mm,
+                                                 increments_per_s=rate, auto_steer=True, friction=args.friction)
+        self.show_plan()
+        nav._t0 = time.perf_counter()
+        self.viewer.update(nav.insertion.state, nav.insertion.control, text=_status(nav))
 
-    show_plan()
+    def show_plan(self) -> None:
+        self.viewer.set_route(self.route.points)
+        self.viewer.set_target(self.case.target, radius_m=self.nav.reach_tolerance, name=self.case.target_name)
+
+    def tick(self) -> bool:
+        """Apply the GUI's changes and advance by at most one increment; returns whether the rod moved."""
+        from warp_rods.navigation.cases import plan
+        from warp_rods.navigation.steering import MAGNET_MOMENT
+
+        args, case, controls, viewer = self.args, self.case, self.controls, self.viewer
+        changes = controls.take_changes()
+        restart = controls.take_reset() or "friction" in changes
+        if "target" in changes and controls.target in case.targets:
+            case.target, case.target_name = np.asarray(case.targets[controls.target], float), controls.target
+            self.route = plan(case, self.nav.spec.radius, device=args.device)
+            restart = True
+        if restart:
+            args.friction = float(controls.friction)
+            args.length = self.length_arg  # the new route's default length unless the user gave one
+            self.nav = self.rebuild(args, case, self.route)
+            # the rebuilt guidewire has its own edge count and magnetised run: redraw its topology
+            viewer.set_model(self.nav.insertion.model)
+            viewer.clear_trail()
+            self.show_plan()
+            viewer.set_controls(motion="insert" if controls.auto_steer else "pause")
+            self.nav._t0 = time.perf_counter()
+        nav = self.nav
+        nav.increment = max(float(controls.increment_m), 1e-5)
+        moved = False
+        if controls.auto_steer and controls.insert_requested and not nav.done:
+            nav.step()
+            moved = True
+            if nav.done:
+                viewer.set_controls(motion="pause")
+                if not args.quiet:
+                    print(f"{nav.outcome}: {nav.message}", flush=True)
+        elif not controls.auto_steer and not controls.paused:
+            if args.source == "magnet" and controls.magnet_position is not None:
+                axis = controls.magnet_rotation[:, 2]
+                nav.field.set(moment=MAGNET_MOMENT * axis, position=controls.magnet_position)
+            elif args.source == "uniform":
+                nav.field.set(controls.field_vector())
+            delta = nav.increment if controls.insert_requested else -nav.increment
+            nav.step(auto=False, delta=delta)
+            moved = True
+        viewer.update(nav.insertion.state, nav.insertion.control, text=_status(nav))
+        return moved
+
+
+def run_live(args, case, route, nav, rebuild, viewer=None):
+    """Serve the viewer and run until Ctrl-C (or ``args.seconds``); returns the last navigation's
+    result. ``rebuild(args, case, route)`` makes the Navigator for a new target or a reset."""
+    session = LiveSession(args, case, route, nav, rebuild, viewer)
     if not args.quiet:
-        print(f"viewer: {viewer.url}  (Ctrl-C to stop)", flush=True)
+        print(f"viewer: {getattr(session.viewer, 'url', '(no viewer)')}  (Ctrl-C to stop)", flush=True)
     t_end = time.perf_counter() + args.seconds if args.seconds > 0 else None
-    nav._t0 = time.perf_counter()
-    viewer.update(nav.insertion.state, nav.insertion.control, text=_status(nav))
     try:
         while t_end is None or time.perf_counter() < t_end:
             t0 = time.perf_counter()
-            changes = controls.take_changes()
-            restart = controls.take_reset() or "friction" in changes
-            if "target" in changes and controls.target in case.targets:
-                case.target, case.target_name = np.asarray(case.targets[controls.target], float), controls.target
-                route = plan(case, nav.spec.radius, device=args.device)
-                restart = True
-            if restart:
-                args.friction = float(controls.friction)
-                args.length = nav.spec.length  # the same rod (the viewer's tube topology is fixed)
-                nav = build_navigator(args, case, route)
-                viewer.clear_trail()
-                show_plan()
-                viewer.set_controls(motion="insert" if controls.auto_steer else "pause")
-            nav.increment = max(float(controls.increment_m), 1e-5)
-            moved = False
-            if controls.auto_steer and controls.insert_requested and not nav.done:
-                nav.step()
-                moved = True
-                if nav.done:
-                    viewer.set_controls(motion="pause")
-                    if not args.quiet:
-                        print(f"{nav.outcome}: {nav.message}", flush=True)
-            elif not controls.auto_steer and not controls.paused:
-                if args.source == "magnet" and controls.magnet_position is not None:
-                    axis = controls.magnet_rotation[:, 2]
-                    nav.field.set(moment=MAGNET_MOMENT * axis, position=controls.magnet_position)
-                elif args.source == "uniform":
-                    nav.field.set(controls.field_vector())
-                delta = nav.increment if controls.insert_requested else -nav.increment
-                nav.step(auto=False, delta=delta)
-                moved = True
-            viewer.update(nav.insertion.state, nav.insertion.control, text=_status(nav))
-            period = 1.0 / max(float(controls.increments_per_s), 1e-3) if moved else 0.05
+            moved = session.tick()
+            period = 1.0 / max(float(session.controls.increments_per_s), 1e-3) if moved else 0.05
             time.sleep(max(0.0, period - (time.perf_counter() - t0)))
     except KeyboardInterrupt:
         pass
     finally:
-        viewer.close()
-    return nav.result()
+        session.viewer.close()
+    return session.nav.result()
 
 
-__all__ = ["run_live"]
+__all__ = ["LiveSession", "run_live"]

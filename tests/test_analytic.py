@@ -240,24 +240,35 @@ def test_antiparallel_buckling():
 
 
 def test_paper_critical_field_rectangular():
-    """Eq. 59: ``MB_cr/G = pi^2 C^2/(16 L^2) ~= 0.00147`` for L/C = 20.5 (Sec. 3.3, Fig. 8).
+    """Eq. 59: ``MB_cr/G = pi^2 C^2/(16 L^2) ~= 0.00147`` for L/C = 20.5 (Sec. 3.3, Fig. 8), and
+    the paper's 3.9 mT with M = 114 kA/m.
 
-    NOTE (discrepancy in the paper): with the stated G = 303 kPa and M = 144 kA/m, eq. 59
-    gives ``B_cr = 0.0014678 * 303e3 / 144e3 = 3.09 mT``, not the 3.9 mT printed in
-    Sec. 3.3.  The dimensionless value reproduces (to the 3 digits printed); the SI value
-    asserted is the one that follows from the stated constants.
+    Arithmetic (done by hand, checked here): eq. 58 with E = 3G and I/A = C^2/12 gives
+    MB_cr/G = (pi^2/4)(3)(C^2/12)/L^2 = pi^2/(16 (L/C)^2) = 9.8696/6724 = 0.0014678; with
+    G = 303 kPa, B_cr = 0.0014678 * 303e3 / M. The paper prints M = 144 kA/m (Sec. 3.1), which
+    gives 3.09 mT, yet prints 3.9 mT: the 144 is a typo. Zhao et al. (JMPS 2019), whose samples
+    the paper uses, print |Br| = 0.143 T, i.e. M = Br/mu0 = 113.8 kA/m ~ 114 kA/m, and
+    0.0014678 * 303e3 / 114e3 = 3.901 mT. Asserted to 0.01 mT (the paper's 2 digits are 3.9;
+    the closed form is exact to round-off): a wrong factor in eq. 59 (E = 2(1+nu)G with another
+    nu, C^2/12 vs C^2/3) or the 144e3 typo back in the presets moves B_cr by >= 0.8 mT.
     """
+    from warp_rods.rod.presets import DEFAULT_MAGNETIZATION
+
     mbg = an.critical_mb_over_g_rectangular(20.5)
     assert round(mbg, 5) == 0.00147
     np.testing.assert_allclose(mbg, math.pi**2 / (16 * 20.5**2), rtol=1e-15)
-    g, m = 303e3, 144e3
+    g, m = 303e3, 0.143 / (4e-7 * math.pi)  # Zhao et al. 2019: M = Br / mu0
+    assert abs(m - 114e3) < 0.5e3 and DEFAULT_MAGNETIZATION == 114e3
     c, w = 1e-3, 5e-3  # any W x C section with L = 20.5 C
-    b_cr = an.critical_field(m, 3 * g, w * c**3 / 12, w * c, 20.5 * c)
-    np.testing.assert_allclose(b_cr, mbg * g / m, rtol=1e-13)
-    assert round(b_cr * 1e3, 2) == 3.09  # mT; the paper prints 3.9 mT
-    assert abs(b_cr - 3.9e-3) > 0.5e-3
+    for m_used in (m, DEFAULT_MAGNETIZATION):
+        b_cr = an.critical_field(m_used, 3 * g, w * c**3 / 12, w * c, 20.5 * c)
+        np.testing.assert_allclose(b_cr, mbg * g / m_used, rtol=1e-13)
+        assert abs(b_cr * 1e3 - 3.90) < 0.01  # mT, the paper's Sec. 3.3 figure
+    # the misprinted 144 kA/m cannot give the printed figure
+    assert abs(an.critical_field(144e3, 3 * g, w * c**3 / 12, w * c, 20.5 * c) * 1e3 - 3.09) < 0.01
     # the SI critical field is the eq. 58 load
-    np.testing.assert_allclose(an.load_parameter(m, b_cr, w * c, 3 * g, w * c**3 / 12, 20.5 * c), an.critical_load(), rtol=1e-13)
+    np.testing.assert_allclose(an.load_parameter(m_used, b_cr, w * c, 3 * g, w * c**3 / 12, 20.5 * c),
+                               an.critical_load(), rtol=1e-13)
 
 
 def test_paper_uniaxial_stretch():

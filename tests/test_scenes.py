@@ -60,7 +60,8 @@ def test_buckling_small(tmp_path):
     lam_cr = math.pi**2 / 4
     assert abs(d["critical_load_eigen"] / lam_cr - 1) < 2e-3
     assert abs(d["critical_load_sweep"] / lam_cr - 1) < 1e-2
-    assert abs(d["critical_field_mT"] - 3.088) < 0.01
+    # eq. 59 at M = 114 kA/m (Zhao et al. 2019; the paper's 144 kA/m is a typo): 3.90 mT, the paper's figure
+    assert abs(d["critical_field_mT"] - 3.90) < 0.01
     assert all(p["error_deg"] < 0.1 for p in d["post_buckling"])
 
 

@@ -198,3 +198,75 @@ def test_magnet_drawn_as_a_body_that_follows_the_field_pose():
         np.testing.assert_allclose(Rotation.from_quat([x, y, z, w]).apply([0.0, 0.0, 1.0]), [0.0, 1.0, 0.0], atol=1e-9)
     finally:
         viewer.close()
+
+
+# -- a rebuilt rod (another target: another edge count and magnetised run) -------------------------
+def _drawn(viewer, kind):
+    return np.asarray(viewer.handles[(kind, 0)].vertices)
+
+
+def test_set_model_redraws_a_rod_of_another_topology(nav_viewer):
+    """After a rebuild (70 edges, 12 magnetised, instead of 50 and 8) the drawn tubes are the new
+    rod's: the passive tube over nodes 0..58, the magnetised one over 58..70, each ring at thickness
+    × r from its own node (so the orange segment is at the tip, not mid-wire). Before the fix the
+    viewer kept the first model's tube topology; a state of the new model must not be drawn on it
+    (ValueError), and set_model must rebuild it."""
+    viewer, model, state, center, _ = nav_viewer
+    viewer.update(state)
+    assert _drawn(viewer, "magnetic").shape == (9 * 8 + 2, 3)
+    model2, pos2 = rod_model(center, length=60e-3, segments=70, magnetic_edges=12)
+    state2 = model2.state()
+    place_rod(model2, state2, pos2)
+    with pytest.raises(ValueError, match="set_model"):
+        viewer.update(state2)
+    viewer.set_model(model2)
+    viewer.update(state2)
+    for kind, nodes in (("passive", pos2[:59]), ("magnetic", pos2[58:])):
+        v = _drawn(viewer, kind)
+        assert v.shape == (len(nodes) * 8 + 2, 3), kind
+        ring = v[: len(nodes) * 8].reshape(len(nodes), 8, 3) - nodes[:, None, :] * 1e3
+        # viser holds the vertices in float32: ~1e-7 of coordinates up to ~60 mm is < 1e-4 mm; a ring
+        # on the old topology would sit on another node, ~1 mm (an edge) away
+        np.testing.assert_allclose(np.linalg.norm(ring, axis=2), 3.0 * ROD_RADIUS * 1e3, atol=1e-4)
+    assert len(viewer.trail()) == 1  # the old rod's trail is gone: only the new tip so far
+
+
+def test_live_navigation_target_switch_rebuilds_the_wire_and_reaches_the_new_target():
+    """The live loop of ``scenes.navigate`` driven headless (a viser server, no browser): the user
+    picks branch_3 in the Target dropdown of the default phantom. The navigator is rebuilt for the
+    new route, with the length the new route asks for (1.2 × route + 20 mm: before the fix it kept
+    the aneurysm route's length and ran out of wire 13 mm short, "exhausted"), the viewer draws the
+    new rod (its edge count, the magnetised run at the tip), and the run reaches branch_3 with no
+    sample outside the wall."""
+    from scenes.navigate import build_case, build_navigator, build_parser
+    from scenes.navigate_live import LiveSession
+    from warp_rods.navigation.cases import plan
+
+    args = build_parser().parse_args(["--quiet", "--port", "0"])
+    case = build_case(args)
+    route = plan(case, 0.5 * args.diameter, device=args.device)
+    nav = build_navigator(args, case, route)
+    first_edges = nav.insertion.guidewire.segments
+    viewer = ViewerViser(nav.insertion.model, port=0, scale=1e3)
+    try:
+        session = LiveSession(args, case, route, nav, build_navigator, viewer=viewer)
+        session.controls.set_value("target", "branch_3")  # what the dropdown does
+        session.tick()
+        nav = session.nav
+        assert nav is not None and case.target_name == "branch_3"
+        assert abs(nav.spec.length - (1.2 * session.route.length + 0.02)) < 1e-12
+        assert nav.insertion.guidewire.segments != first_edges  # the situation of the bug
+        assert viewer.model is nav.insertion.model
+        tip = nav.insertion.guidewire.tip_edges
+        n_nodes = nav.insertion.guidewire.segments + 1
+        v = _drawn(viewer, "magnetic")
+        magnetic_nodes = (len(v) - 2) // 8
+        assert magnetic_nodes == n_nodes - tip[0] and tip[-1] == n_nodes - 2  # the run ends at the tip
+        for _ in range(2000):
+            if nav.done:
+                break
+            session.tick()
+        assert nav.done and nav.outcome == "reached", (nav.outcome, nav.message)
+        assert nav.result().max_penetration == 0.0
+    finally:
+        viewer.close()

@@ -2,7 +2,8 @@
 
 The reference cantilever: clamped at the origin along +x with the material frame d1 = +y,
 d2 = +z, t = +x at the base; SI defaults from the paper's material (Sec. 3.1: G = 303 kPa, so
-E = 3G = 909 kPa for an incompressible elastomer; M = 144 kA/m), L = 24.6 mm and a circular
+E = 3G = 909 kPa for an incompressible elastomer; M = 114 kA/m: the paper prints 144 kA/m, a typo,
+see :data:`DEFAULT_MAGNETIZATION`), L = 24.6 mm and a circular
 section of radius 0.4 mm (L/D ≈ 31), or a rectangle (thickness along d1, width along d2).
 """
 
@@ -22,7 +23,10 @@ DEFAULT_LENGTH = 0.0246  # m
 DEFAULT_RADIUS = 0.4e-3  # m
 DEFAULT_SHEAR_MODULUS = 303e3  # Pa (paper, Sec. 3.1)
 DEFAULT_YOUNGS_MODULUS = 3.0 * DEFAULT_SHEAR_MODULUS  # Pa, incompressible: E = 3G
-DEFAULT_MAGNETIZATION = 144e3  # A/m (paper, Sec. 3.1)
+DEFAULT_MAGNETIZATION = 114e3  # A/m. The paper (Sec. 3.1) prints M = 144 kA/m, a typo: Zhao et al., JMPS 2019, whose samples it uses,
+# print |Br| = 0.143 T, i.e. M = Br/mu0 = 114 kA/m, and 114 kA/m is what gives the paper's own buckling
+# field of 3.9 mT (eq. 59 with G = 303 kPa, E = 3G, L/C = 20.5: B_cr = 0.0014678 G/M = 3.90 mT; 144 kA/m
+# would give 3.09 mT).
 
 
 @dataclass(frozen=True)

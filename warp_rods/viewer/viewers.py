@@ -23,6 +23,7 @@ import threading
 import numpy as np
 
 from .controls import NavigationControls
+from .null import ViewerNull, _check_topology
 from .geometry import (camera_pose, magnet_halves, nice_step, node_frames, quaternion_wxyz, rod_geometry,
                               section_offsets, tube_faces, tube_mesh, tube_vertices)
 
@@ -34,50 +35,6 @@ TARGET_COLOR = (240, 190, 0)
 ROUTE_COLOR = (30, 150, 70)
 TRAIL_COLOR = (160, 40, 190)
 FIELD_COLOR = (20, 70, 235)
-
-
-class ViewerNull:
-    """Does nothing but count updates (tests, ``--viewer null``); same surface as :class:`ViewerViser`."""
-
-    def __init__(self, model=None, **_kwargs):
-        self.model = model
-        self.frames = 0
-        self.controls = NavigationControls()
-
-    def add_controls(self, **values) -> NavigationControls:
-        self.controls = NavigationControls(**values)
-        return self.controls
-
-    def set_controls(self, **values) -> None:
-        for name, value in values.items():
-            self.controls.set_value(name, value, user=False)
-
-    def update(self, state, control=None, text: str | None = None) -> None:
-        self.frames += 1
-
-    def set_vessel(self, vertices, faces, **kwargs) -> None:
-        return None
-
-    def set_route(self, points, **kwargs) -> None:
-        return None
-
-    def set_target(self, point, **kwargs) -> None:
-        return None
-
-    def frame(self, bounds_m, **kwargs) -> None:
-        pass
-
-    def show(self, what: str, visible: bool) -> None:
-        pass
-
-    def clear_trail(self) -> None:
-        pass
-
-    def trail(self, rod: int = 0) -> np.ndarray:
-        return np.zeros((0, 3))
-
-    def close(self) -> None:
-        pass
 
 
 class ViewerViser:
@@ -118,12 +75,10 @@ class ViewerViser:
         self.controls = NavigationControls()
         self._widgets: dict = {}
         self._section = section_offsets(int(sides), False)
-        self._rods = [rod_geometry(model, r, int(sides)) for r in range(model.rod_count)]
-        radius = max(float(np.max(g["a"])) for g in self._rods)
-        self._trail_spacing = float(trail_spacing) if trail_spacing is not None else radius
-        self._trails = [{"buf": np.zeros((int(trail_points), 3)), "n": 0, "head": 0, "handle": None}
-                        for _ in range(model.rod_count)]
+        self._sides, self._trail_points, self._trail_spacing_arg = int(sides), int(trail_points), trail_spacing
         self.handles: dict = {}  # the viser handles by name, for scenes that restyle
+        self._trails: list = []
+        self._rod_layer(model)
         self._hidden: set[str] = set()
         self._scale_note = None  # the GUI line stating the drawn radius and the grid cell
         self._draw_lock = threading.RLock()
@@ -140,10 +95,7 @@ class ViewerViser:
         reach = float(np.max(model.rod_length_np))
         base = model.base_position_np
         self.frame(np.array([base.min(0) - reach, base.max(0) + reach]), grid_z=float(base[:, 2].min()))
-        for r in range(model.rod_count):
-            self.handles[("base", r)] = self.server.scene.add_frame(
-                f"/base/{r}", axes_length=0.015 * self._extent, axes_radius=0.001 * self._extent,
-                position=tuple(base[r] * self.scale), wxyz=quaternion_wxyz(model.base_frame_np[r]))
+        self._base_frames()
         self._label = self.server.gui.add_markdown("")
 
     @property
@@ -158,6 +110,40 @@ class ViewerViser:
     def gui(self):
         """viser's GUI API, for scenes that add sliders and buttons."""
         return self.server.gui
+
+    # -- the rod layer (rebuilt with the model) ---------------------------------------------------
+    def _rod_layer(self, model) -> None:
+        """Tube topology, colour groups and trails of ``model``'s rods; drops the old rods' meshes
+        and trails (their node counts and magnetised runs belong to the old model)."""
+        for key in [k for k in self.handles if isinstance(k, tuple) and k[0] in ("passive", "magnetic")]:
+            self.handles.pop(key).remove()
+        for t in self._trails:
+            if t["handle"] is not None:
+                t["handle"].remove()
+        self.model = model
+        self._rods = [rod_geometry(model, r, self._sides) for r in range(model.rod_count)]
+        radius = max(float(np.max(g["a"])) for g in self._rods)
+        self._trail_spacing = float(self._trail_spacing_arg) if self._trail_spacing_arg is not None else radius
+        self._trails = [{"buf": np.zeros((self._trail_points, 3)), "n": 0, "head": 0, "handle": None}
+                        for _ in range(model.rod_count)]
+        self._last = None
+
+    def _base_frames(self) -> None:
+        for key in [k for k in self.handles if isinstance(k, tuple) and k[0] == "base"]:
+            self.handles.pop(key).remove()
+        base = self.model.base_position_np
+        for r in range(self.model.rod_count):
+            self.handles[("base", r)] = self.server.scene.add_frame(
+                f"/base/{r}", axes_length=0.015 * self._extent, axes_radius=0.001 * self._extent,
+                position=tuple(base[r] * self.scale), wxyz=quaternion_wxyz(self.model.base_frame_np[r]))
+
+    def set_model(self, model) -> None:
+        """Draw ``model``'s rods from now on (a rebuilt rod: other node count, other magnetised
+        segment): the tubes, colour groups, trails and base frames are rebuilt on the next
+        :meth:`update`; the vessel, route, target, camera and GUI stay."""
+        with self._draw_lock:
+            self._rod_layer(model)
+            self._base_frames()
 
     # -- static geometry -------------------------------------------------------------------------
     def frame(self, bounds_m, *, points=None, also=None, grid_z: float | None = None) -> None:
@@ -284,9 +270,11 @@ class ViewerViser:
                 for kind, (ranges, faces) in geo["groups"].items()}
 
     def update(self, state, control=None, text: str | None = None) -> None:
-        """Redraw the rods from ``state`` (tube vertices only: the topology is fixed), the tip
+        """Redraw the rods from ``state`` (tube vertices only: the topology is the model's), the tip
         trails, the base frames and the field or magnet from ``control``; ``text`` in the panel.
-        Thread-safe: the Display slider redraws the last state from viser's thread."""
+        Thread-safe: the Display slider redraws the last state from viser's thread. A state of
+        another model raises ValueError: call :meth:`set_model` first."""
+        _check_topology(self.model, state)
         self._draw(state, control, text)
         self.frames += 1
 
