@@ -108,3 +108,23 @@ def test_cantilever_explicit_solver_agrees(tmp_path):
     da, db = json.loads(a.read_text()), json.loads(b.read_text())
     assert db["solver"] == "explicit" and db["iterations"] > 100 * da["iterations"]
     assert math.dist(da["tip_position_over_L"], db["tip_position_over_L"]) < 1e-6
+
+
+def test_scenes_have_no_import_circles():
+    """The scenes import each other only one way (scenes.navigate imported scenes.navigate_live,
+    which imported scenes.navigate back inside run_live): the layout test's walker, over scenes/
+    and analytic/ as well. Would catch a scene helper importing the scene that imports it."""
+    import pathlib
+
+    from test_layout import _cycles, _imports
+
+    root = pathlib.Path(ROOT)
+    mods = {}
+    for pkg in ("scenes", "analytic"):
+        for path in (root / pkg).rglob("*.py"):
+            parts = list(path.relative_to(root).with_suffix("").parts)
+            mods[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    graph = {m: _imports(m, p, set(mods)) for m, p in mods.items()}
+    assert "scenes.navigate_live" in graph["scenes.navigate"], "the walker missed an import"
+    cycles = _cycles(graph)
+    assert not cycles, "import circles: " + "; ".join(" -> ".join(c) for c in cycles)
