@@ -1,7 +1,7 @@
 """A vessel lumen: a closed, outward-oriented triangle surface, loaded from a user's STL/OBJ/PLY or built
 from arrays, with its openings (inlets/outlets, capped) and Warp point queries.
 
-Units: metres inside the API; a file's units are stated by the caller (``units="mm"`` or ``"m"``).
+Units: metres inside the API; a file's units are stated by the caller (``units="mm"``, ``"cm"`` or ``"m"``).
 Orientation: face normals point OUT of the lumen (into the wall); an opening's normal points INTO it.
 """
 
@@ -16,9 +16,10 @@ import warp as wp
 
 from .._types import vec3
 from ._query import lumen_query_kernel
-from .repair import PLANARITY_TOL, Opening, repair, signed_volume
+from .repair import PLANARITY_TOL, UNITS, Opening, repair, signed_volume
 
-UNITS = {"mm": 1e-3, "m": 1.0}
+#: File formats the loader reads: trimesh for the first three, meshio for the VTK family.
+FORMATS = (".stl", ".obj", ".ply", ".vtp", ".vtk", ".vtu")
 
 #: Plausible lumen diameters [m] (a cerebral perforator to an aortic aneurysm), for the scale check.
 DIAMETER_RANGE = (0.3e-3, 40e-3)
@@ -44,9 +45,9 @@ class LumenQuery:
 
 def _units_scale(units) -> float:
     if units is None:
-        raise ValueError("units is required: 'mm' or 'm' (the units of the mesh coordinates)")
+        raise ValueError("units is required: 'mm', 'cm' or 'm' (the units of the mesh coordinates)")
     if units not in UNITS:
-        raise ValueError(f"units must be 'mm' or 'm' (the units of the mesh coordinates), got {units!r}")
+        raise ValueError(f"units must be 'mm', 'cm' or 'm' (the units of the mesh coordinates), got {units!r}")
     return UNITS[units]
 
 
@@ -61,7 +62,9 @@ class Lumen:
     Build with :meth:`from_arrays` or :func:`load_lumen`, which repair and check the surface.
     """
 
-    def __init__(self, vertices, faces, cap_faces, openings, normals_flipped=False, name="lumen"):
+    def __init__(self, vertices, faces, cap_faces, openings, normals_flipped=False, name="lumen", units="m"):
+        self.units = str(units)  # the units the mesh came in: how messages and listings write places
+        self.cut = None  # a cut.Cut once cut_open made the inlet
         self.vertices = np.ascontiguousarray(vertices, dtype=np.float64)
         self.faces = np.ascontiguousarray(faces, dtype=np.int32)
         self.cap_faces = np.ascontiguousarray(cap_faces, dtype=bool)
@@ -85,8 +88,8 @@ class Lumen:
             v = np.asarray(vertices, dtype=np.float64) * scale
         except (TypeError, ValueError):
             raise ValueError(f"mesh {name!r}: vertices must be an (V, 3) array of numbers") from None
-        r = repair(v, faces, source=f"mesh {name!r}", cap_faces=cap_faces, planarity_tol=planarity_tol)
-        lumen = cls(r.vertices, r.faces, r.cap_faces, r.openings, r.normals_flipped, name)
+        r = repair(v, faces, source=f"mesh {name!r}", cap_faces=cap_faces, planarity_tol=planarity_tol, units=units)
+        lumen = cls(r.vertices, r.faces, r.cap_faces, r.openings, r.normals_flipped, name, units)
         if check_scale:
             lumen._check_scale(f"mesh {name!r}", units)
         return lumen
@@ -98,10 +101,10 @@ class Lumen:
             return
         s = UNITS[units]
         hint = ""
-        if units == "m" and lo <= d * 1e-3 <= hi:
-            hint = ": looks like millimetres read as metres: pass units='mm'"
-        elif units == "mm" and lo <= d * 1e3 <= hi:
-            hint = ": looks like metres read as millimetres: pass units='m'"
+        fits = [u for u, su in UNITS.items() if u != units and lo <= d / s * su <= hi]
+        if fits:  # the file's numbers read in another unit give a vessel-sized lumen (nearest to ~4 mm)
+            best = min(fits, key=lambda u: abs(math.log(d / s * UNITS[u] / 4e-3)))
+            hint = f": looks like {best} read as {units}: pass units={best!r}"
         raise ValueError(f"{source}: implausible scale for units={units!r}: lumen diameter estimate "
                          f"{d / s:.4g} {units} ({d * 1e3:.4g} mm) is outside {lo * 1e3:g}–{hi * 1e3:g} mm{hint}")
 
@@ -254,8 +257,34 @@ class Lumen:
                 ops.append(Opening(index=i, center=new.center, radius=new.radius, normal=new.normal, loop=new.loop))
             else:
                 ops.append(Opening(index=i, center=o.center.copy(), radius=o.radius, normal=o.normal.copy(),
-                                   loop=self._remap_loop(o.loop, r.vertices)))
-        return Lumen(r.vertices, r.faces, r.cap_faces, ops, self.normals_flipped, self.name)
+                                   loop=self._remap_loop(o.loop, r.vertices),
+                                   planar=o.planar, deviation=o.deviation))
+        out = Lumen(r.vertices, r.faces, r.cap_faces, ops, self.normals_flipped, self.name, self.units)
+        out.cut = self.cut
+        return out
+
+    def cut_open(self, point, direction) -> tuple["Lumen", Opening]:
+        """A new Lumen cut open at ``point`` [m] (inside the lumen, near the end of a vessel) across
+        ``direction`` (the insertion direction, into the lumen): the local piece of surface beyond the
+        plane through the point normal to the direction is removed and the new planar loop capped as an
+        opening (:mod:`warp_rods.vessels.cut`). Returns ``(lumen, new_opening)``; ``lumen.cut`` says what
+        was cut. The other openings are kept (renumbered: flagged caps first)."""
+        from .cut import cut_open
+
+        src = f"lumen {self.name!r}"
+        p = np.asarray(point, np.float64).reshape(-1)
+        d = np.asarray(direction, np.float64).reshape(-1)
+        if p.shape != (3,) or not np.isfinite(p).all():
+            raise ValueError(f"point must be 3 finite coordinates [m], got {p.tolist()}")
+        if d.shape != (3,) or not np.isfinite(d).all() or np.linalg.norm(d) == 0:
+            raise ValueError(f"direction must be a nonzero 3-vector, got {d.tolist()}")
+        v, f, c, cut = cut_open(self.vertices, self.faces, self.cap_faces, p, d, source=src, units=self.units)
+        r = repair(v, f, source=src + " (cut open)", cap_faces=c, planarity_tol=np.inf, units=self.units)
+        lumen = Lumen(r.vertices, r.faces, r.cap_faces, r.openings, self.normals_flipped, self.name, self.units)
+        new = min(lumen.openings, key=lambda o: float(np.linalg.norm(o.center - cut.point)))
+        cut.center, cut.radius = new.center.copy(), new.radius
+        lumen.cut = cut
+        return lumen, new
 
     def _cap_faces_of(self, op: Opening) -> np.ndarray:
         """Indices of the cap faces closing opening ``op``: the connected cap patch touching its loop."""
@@ -279,35 +308,58 @@ class Lumen:
                 f"diameter≈{self.diameter_estimate * 1e3:.3g} mm, normals_flipped={self.normals_flipped})")
 
 
-def load_lumen(path, *, units=None, planarity_tol=PLANARITY_TOL, check_scale=True, name=None) -> Lumen:
-    """Load a lumen surface from STL, OBJ or PLY (trimesh), in ``units`` ("mm" or "m", required).
+def read_mesh(path, src: str) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices (V,3) in file units, triangles (F,3)) of a mesh file: STL/OBJ/PLY by trimesh, VTP/VTK/VTU by
+    meshio (its triangle cells; quads are split in two; other cells ignored)."""
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in FORMATS:
+        raise ValueError(f"{src}: unsupported format {ext!r} (STL, OBJ, PLY, VTP, VTK or VTU)")
+    try:
+        if ext in (".vtp", ".vtk", ".vtu"):
+            import meshio  # at the file edge only
 
-    Accepts open meshes (each planar boundary loop becomes a capped :class:`Opening`) and inward
-    normals (flipped; ``normals_flipped`` says so). Refuses with ``ValueError`` naming the file: a
-    missing or unreadable file, NaN or zero-area triangles, several disjoint bodies, non-manifold
-    edges, holes that are not planar (deviation > ``planarity_tol`` × radius) or that touch/cross,
-    and an implausible scale (diameter estimate outside 0.3–40 mm, see :attr:`Lumen.diameter_estimate`).
+            m = meshio.read(path)
+            tris = [np.asarray(c.data) for c in m.cells if c.type == "triangle"]
+            tris += [np.asarray(c.data)[:, idx] for c in m.cells if c.type == "quad" for idx in ([0, 1, 2], [0, 2, 3])]
+            v = np.asarray(m.points, dtype=np.float64)
+            f = np.concatenate(tris) if tris else np.zeros((0, 3), np.int64)
+        else:
+            import trimesh  # at the file edge only
+
+            mesh = trimesh.load(path, force="mesh", process=False)
+            if not isinstance(mesh, trimesh.Trimesh):
+                raise ValueError("not a triangle mesh")
+            v, f = np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces)
+    except Exception as e:  # the readers raise many kinds on corrupt input
+        raise ValueError(f"{src}: cannot be read as a triangle mesh ({type(e).__name__}: {e})") from None
+    if len(f) == 0:
+        raise ValueError(f"{src}: holds no triangles (corrupt or empty file)")
+    if v.ndim == 2 and v.shape[1] == 2:
+        v = np.concatenate([v, np.zeros((len(v), 1))], axis=1)
+    return v, f
+
+
+def load_lumen(path, *, units=None, planarity_tol=PLANARITY_TOL, check_scale=True, name=None) -> Lumen:
+    """Load a lumen surface from STL, OBJ, PLY (trimesh) or VTP/VTK/VTU (meshio), in ``units`` ("mm", "cm"
+    or "m", required).
+
+    Accepts open meshes (each boundary loop becomes a capped :class:`Opening`; a loop off its plane by
+    more than ``planarity_tol`` × radius is flagged ``planar=False``: an outlet, not an inlet), closed
+    ones (no openings: cut one with :meth:`Lumen.cut_open`) and inward normals (flipped;
+    ``normals_flipped`` says so). Refuses with ``ValueError`` naming the file and the place (mesh
+    units): a missing or unreadable file, NaN or zero-area triangles, several disjoint bodies,
+    non-manifold edges or vertices, holes that touch/cross, and an implausible scale (diameter
+    estimate outside 0.3–40 mm, see :attr:`Lumen.diameter_estimate`; the message names ``units``).
     """
     scale = _units_scale(units)  # no default: None is refused with a message naming units
     path = os.fspath(path)
     src = f"lumen file {path!r}"
     if not os.path.isfile(path):
         raise ValueError(f"{src}: no such file")
-    ext = os.path.splitext(path)[1].lower()
-    if ext not in (".stl", ".obj", ".ply"):
-        raise ValueError(f"{src}: unsupported format {ext!r} (STL, OBJ or PLY)")
-    import trimesh  # at the file edge only
-
-    try:
-        mesh = trimesh.load(path, force="mesh", process=False)
-    except Exception as e:  # trimesh raises many kinds on corrupt input
-        raise ValueError(f"{src}: cannot be read as a triangle mesh ({type(e).__name__}: {e})") from None
-    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise ValueError(f"{src}: holds no triangles (corrupt or empty file)")
-    v = np.asarray(mesh.vertices, dtype=np.float64) * scale
-    r = repair(v, np.asarray(mesh.faces), source=src, planarity_tol=planarity_tol)
+    v, f = read_mesh(path, src)
+    r = repair(v * scale, f, source=src, planarity_tol=planarity_tol, units=units)
     lumen = Lumen(r.vertices, r.faces, r.cap_faces, r.openings, r.normals_flipped,
-                  name or os.path.splitext(os.path.basename(path))[0])
+                  name or os.path.splitext(os.path.basename(path))[0], units)
     if check_scale:
         lumen._check_scale(src, units)
     return lumen

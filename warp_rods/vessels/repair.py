@@ -19,6 +19,9 @@ from scipy.sparse.csgraph import breadth_first_order, connected_components
 #: loop that follows a bend is a few per cent off; more than this is a hole in the wall, not an opening.
 PLANARITY_TOL = 0.1
 
+#: Metres per unit of the mesh files the loader accepts (``units=``).
+UNITS = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
+
 #: Relative tolerance of the duplicate-vertex merge, as a fraction of the bounding-box diagonal.
 MERGE_TOL = 1e-9
 
@@ -32,7 +35,10 @@ class Opening:
 
     ``index``: position in ``Lumen.openings``; ``center`` (3,) [m]: loop centroid (edge-length weighted);
     ``radius`` [m]: mean distance of the loop vertices to ``center``; ``normal`` (3,): unit normal of
-    the loop's best-fit plane pointing INTO the lumen; ``loop`` (K,): vertex indices in order.
+    the loop's best-fit plane pointing INTO the lumen; ``loop`` (K,): vertex indices in order;
+    ``planar``: False when the loop deviates from its plane by more than ``PLANARITY_TOL`` x radius
+    (or crosses itself in it): still an outlet (fan-capped), but not usable as an inlet;
+    ``deviation``: its largest out-of-plane deviation as a fraction of ``radius``.
     """
 
     index: int
@@ -40,6 +46,8 @@ class Opening:
     radius: float
     normal: np.ndarray
     loop: np.ndarray
+    planar: bool = True
+    deviation: float = 0.0
 
     @property
     def diameter(self) -> float:
@@ -49,8 +57,22 @@ class Opening:
     def __repr__(self) -> str:
         c = ", ".join(f"{x * 1e3:.3f}" for x in self.center)
         n = ", ".join(f"{x:.3f}" for x in self.normal)
+        flat = "" if self.planar else f", NOT planar (deviation {self.deviation:.2f} of its radius)"
         return (f"Opening({self.index}: center ({c}) mm, diameter {self.diameter * 1e3:.3f} mm, "
-                f"inward normal ({n}), {len(self.loop)} loop vertices)")
+                f"inward normal ({n}), {len(self.loop)} loop vertices{flat})")
+
+    def describe(self, units: str = "mm") -> dict:
+        """index, center, radius, inward normal and planarity in mesh ``units`` (for listings and JSON)."""
+        s = UNITS[units]
+        return {"index": int(self.index), "center": [float(x / s) for x in self.center],
+                "radius": float(self.radius / s), "normal": [float(x) for x in self.normal],
+                "planar": bool(self.planar), "deviation": float(self.deviation), "units": units}
+
+
+def at(p, units: str = "m") -> str:
+    """A point [m] written in mesh ``units``: "(x, y, z) mm" (where a refusal happened)."""
+    s = UNITS.get(units, 1.0)
+    return "(" + ", ".join(f"{float(x) / s:.4g}" for x in np.asarray(p, float).reshape(-1)) + f") {units}"
 
 
 @dataclass
@@ -102,7 +124,7 @@ def merge_vertices(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return v[first[used]], f.reshape(-1, 3)
 
 
-def check_triangles(v: np.ndarray, f: np.ndarray, source: str) -> None:
+def check_triangles(v: np.ndarray, f: np.ndarray, source: str, units: str = "m") -> None:
     e = v[f[:, [1, 2, 0]]] - v[f]
     area2 = np.linalg.norm(np.cross(e[:, 0], -e[:, 2]), axis=1)
     longest2 = (e ** 2).sum(-1).max(1)
@@ -110,12 +132,12 @@ def check_triangles(v: np.ndarray, f: np.ndarray, source: str) -> None:
                          | (f[:, 0] == f[:, 2]))
     if len(bad):
         _fail(source, f"{len(bad)} zero-area (degenerate) triangle(s) after merging duplicate vertices "
-                      f"(first: triangle {bad[0]} at {v[f[bad[0]]].mean(0).tolist()})")
+                      f"(first: triangle {bad[0]} at {at(v[f[bad[0]]].mean(0), units)})")
     _, first, count = np.unique(np.sort(f, axis=1), axis=0, return_index=True, return_counts=True)
     if (count > 1).any():
         k = int(first[np.flatnonzero(count > 1)[0]])
         _fail(source, f"{int((count > 1).sum())} triangle(s) appear more than once (first: triangle {k} at "
-                      f"{v[f[k]].mean(0).tolist()}); a lumen wall is a single sheet")
+                      f"{at(v[f[k]].mean(0), units)}); a lumen wall is a single sheet")
 
 
 def edge_table(f: np.ndarray):
@@ -137,14 +159,15 @@ def _components(n_vert: int, f: np.ndarray) -> np.ndarray:
     return labels
 
 
-def orient_consistently(f: np.ndarray, source: str) -> np.ndarray:
+def orient_consistently(f: np.ndarray, source: str, v=None, units: str = "m") -> np.ndarray:
     """Flip faces so that every interior edge is traversed in opposite directions by its two faces.
     Returns the flip mask. Raises for a non-orientable surface."""
     he, eid, uniq, count = edge_table(f)
     if (count > 2).any():
         k = int(np.flatnonzero(count > 2)[0])
         _fail(source, f"{int((count > 2).sum())} non-manifold edge(s) shared by more than two triangles "
-                      f"(first: between vertices {uniq[k].tolist()})")
+                      f"(first: between vertices {uniq[k].tolist()}"
+                      + (f" at {at(v[uniq[k]].mean(0), units)})" if v is not None else ")"))
     face_of = np.repeat(np.arange(len(f)), 3)
     order = np.argsort(eid, kind="stable")
     e_sorted = eid[order]
@@ -165,8 +188,9 @@ def orient_consistently(f: np.ndarray, source: str) -> np.ndarray:
         pieces += 1
         if pieces > 1:
             # the body is vertex-connected (checked before) but not edge-connected
+            where = f" at {at(v[f[root]].mean(0), units)}" if v is not None else ""
             _fail(source, "non-manifold vertex: parts of the surface touch at a vertex only (not along "
-                          f"an edge), e.g. at triangle {root}")
+                          f"an edge), e.g. at triangle {root}{where}")
         order_bfs, pred = breadth_first_order(adj, root, directed=False, return_predecessors=True)
         seen[order_bfs] = True
         nodes = order_bfs[1:]
@@ -194,7 +218,7 @@ def _segments_cross_2d(p: np.ndarray) -> bool:
     return bool(((d1 * d2 < 0) & (d3 * d4 < 0)).any())
 
 
-def boundary_loops(f: np.ndarray, source: str) -> list[np.ndarray]:
+def boundary_loops(f: np.ndarray, source: str, v=None, units: str = "m") -> list[np.ndarray]:
     """Ordered boundary loops, each following the direction of its (consistently oriented) faces."""
     he, eid, _, count = edge_table(f)
     bnd = he[count[eid] == 1]
@@ -203,7 +227,8 @@ def boundary_loops(f: np.ndarray, source: str) -> list[np.ndarray]:
     starts, n_out = np.unique(bnd[:, 0], return_counts=True)
     if (n_out > 1).any():
         vtx = int(starts[np.flatnonzero(n_out > 1)[0]])
-        _fail(source, f"self-intersecting hole: boundary loops touch or cross at vertex {vtx} "
+        where = f" at {at(v[vtx], units)}" if v is not None else ""
+        _fail(source, f"self-intersecting hole: boundary loops touch or cross at vertex {vtx}{where} "
                       f"(a hole must be a simple loop to be an opening)")
     nxt = dict(zip(bnd[:, 0].tolist(), bnd[:, 1].tolist()))
     loops, done = [], set()
@@ -223,8 +248,10 @@ def boundary_loops(f: np.ndarray, source: str) -> list[np.ndarray]:
     return loops
 
 
-def loop_geometry(v: np.ndarray, loop: np.ndarray, source: str, index: int, planarity_tol: float):
-    """(center, radius, plane normal) of a boundary loop; refuses a non-planar or self-crossing loop."""
+def loop_geometry(v: np.ndarray, loop: np.ndarray, source: str, index: int, planarity_tol: float, units="m"):
+    """(center, radius, plane normal, planar, deviation/radius) of a boundary loop. A loop off its
+    plane by more than ``planarity_tol`` x radius, or crossing itself in it, is flagged (planar False),
+    not refused: it is still an outlet, capped by a fan from its centre."""
     x = v[loop]
     if len(loop) < 3:
         _fail(source, f"hole {index} has only {len(loop)} boundary edges")
@@ -234,17 +261,12 @@ def loop_geometry(v: np.ndarray, loop: np.ndarray, source: str, index: int, plan
     radius = float(np.linalg.norm(x - center, axis=1).mean())
     _, _, vt = np.linalg.svd(x - center)
     normal = vt[2]
-    dev = float(np.abs((x - center) @ normal).max())
-    if dev > planarity_tol * radius:
-        _fail(source, f"hole {index} (boundary loop of {len(loop)} vertices around {center.tolist()}) is not "
-                      f"planar: out-of-plane deviation {dev:.3g} is {dev / radius:.2f} of its radius "
-                      f"{radius:.3g} (at most {planarity_tol} for an opening); a hole in the wall cannot be "
-                      f"capped as an inlet/outlet")
-    p2 = np.stack([(x - center) @ vt[0], (x - center) @ vt[1]], axis=1)
-    if _segments_cross_2d(p2):
-        _fail(source, f"hole {index} (around {center.tolist()}) is self-intersecting: its boundary crosses "
-                      f"itself in its plane")
-    return center, radius, normal
+    dev = float(np.abs((x - center) @ normal).max()) / max(radius, np.finfo(float).tiny)
+    planar = dev <= planarity_tol
+    if planar:
+        p2 = np.stack([(x - center) @ vt[0], (x - center) @ vt[1]], axis=1)
+        planar = not _segments_cross_2d(p2)
+    return center, radius, normal, planar, dev
 
 
 def _segments_hit_triangles(p0, p1, tri) -> bool:
@@ -265,7 +287,7 @@ def _segments_hit_triangles(p0, p1, tri) -> bool:
     return bool((ok & (u > eps) & (w > eps) & (u + w < 1 - eps) & (t > eps) & (t < 1 - eps)).any())
 
 
-def check_caps_apart(v, f, cap_sets, source: str) -> None:
+def check_caps_apart(v, f, cap_sets, source: str, units: str = "m") -> None:
     """Refuse two openings whose caps cross in space (holes that cross each other)."""
     for i in range(len(cap_sets)):
         for j in range(i + 1, len(cap_sets)):
@@ -278,8 +300,8 @@ def check_caps_apart(v, f, cap_sets, source: str) -> None:
                 ta, tb = f[fa], f[fb]
                 e = np.concatenate([ta[:, [0, 1]], ta[:, [1, 2]], ta[:, [2, 0]]])
                 if _segments_hit_triangles(v[e[:, 0]], v[e[:, 1]], v[tb]):
-                    _fail(source, f"holes {i} and {j} (around {gi[0].tolist()} and {gj[0].tolist()}) cross "
-                                  f"each other: their caps intersect")
+                    _fail(source, f"the openings around {at(gi[0], units)} and {at(gj[0], units)} cross "
+                                  f"each other (their caps intersect): the mesh's holes overlap there")
 
 
 def signed_volume(v: np.ndarray, f: np.ndarray) -> float:
@@ -287,8 +309,10 @@ def signed_volume(v: np.ndarray, f: np.ndarray) -> float:
     return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
 
 
-def repair(vertices, faces, *, source: str, cap_faces=None, planarity_tol: float = PLANARITY_TOL) -> Repaired:
-    """Checks, merges, orients outward and caps a lumen surface (see the module docstring)."""
+def repair(vertices, faces, *, source: str, cap_faces=None, planarity_tol: float = PLANARITY_TOL,
+           units: str = "m") -> Repaired:
+    """Checks, merges, orients outward and caps a lumen surface (see the module docstring). ``vertices``
+    are in metres; ``units`` is only how refusals write the place they name."""
     v, f = check_arrays(vertices, faces, source)
     caps_in = None
     if cap_faces is not None:
@@ -296,23 +320,25 @@ def repair(vertices, faces, *, source: str, cap_faces=None, planarity_tol: float
         if caps_in.shape != (len(f),):
             _fail(source, f"cap_faces must be a bool array of length F = {len(f)}, got shape {caps_in.shape}")
     v, f = merge_vertices(v, f)
-    check_triangles(v, f, source)
+    check_triangles(v, f, source, units)
     labels = _components(len(v), f)
     n_bodies = int(labels.max()) + 1
     if n_bodies > 1:
         sizes = np.bincount(labels)
-        _fail(source, f"the mesh has {n_bodies} disjoint bodies (triangle counts {sorted(sizes.tolist(), reverse=True)[:6]}); "
+        second = int(np.argsort(sizes)[-2])
+        _fail(source, f"the mesh has {n_bodies} disjoint bodies (triangle counts {sorted(sizes.tolist(), reverse=True)[:6]}; "
+                      f"the second largest around {at(v[np.unique(f[labels == second])].mean(0), units)}): "
                       f"a lumen must be one connected surface")
-    flip = orient_consistently(f, source)
+    flip = orient_consistently(f, source, v, units)
     f_in = f.copy()
     f = np.where(flip[:, None], f[:, ::-1], f)
-    loops = boundary_loops(f, source)
-    geo = [loop_geometry(v, lp, source, i, planarity_tol) for i, lp in enumerate(loops)]
+    loops = boundary_loops(f, source, v, units)
+    geo = [loop_geometry(v, lp, source, i, planarity_tol, units) for i, lp in enumerate(loops)]
     is_cap = np.zeros(len(f), dtype=bool) if caps_in is None else caps_in.copy()
     if loops:
         new_v, new_f = [v], [f]
         nv = len(v)
-        for lp, (center, _, _) in zip(loops, geo):
+        for lp, (center, *_) in zip(loops, geo):
             a, b = lp, np.roll(lp, -1)
             # the loop runs along its faces' edges a→b, so the cap traverses them b→a
             new_f.append(np.stack([b, a, np.full(len(lp), nv)], axis=1))
@@ -347,17 +373,18 @@ def repair(vertices, faces, *, source: str, cap_faces=None, planarity_tol: float
             lps = boundary_loops(f[mine], source)
             if len(lps) != 1:
                 _fail(source, f"cap patch {k} has {len(lps)} boundary loops (a cap must be a disc)")
-            cap_sets.append((lps[0], loop_geometry(v, lps[0], source, k, np.inf), mine))
+            cap_sets.append((lps[0], loop_geometry(v, lps[0], source, k, np.inf, units), mine))
     if loops:
         first = len(f) - sum(len(lp) for lp in loops)
         for lp, g in zip(loops, geo):
             cap_sets.append((lp, g, np.arange(first, first + len(lp))))
             first += len(lp)
-    check_caps_apart(v, f, cap_sets, source)
-    for i, (lp, (center, radius, normal), mine) in enumerate(cap_sets):
+    check_caps_apart(v, f, cap_sets, source, units)
+    for i, (lp, (center, radius, normal, planar, dev), mine) in enumerate(cap_sets):
         fc = f[mine]
         out = np.cross(v[fc[:, 1]] - v[fc[:, 0]], v[fc[:, 2]] - v[fc[:, 0]]).sum(0)  # cap's outward area vector
         n = -normal if np.dot(normal, out) > 0 else normal
-        openings.append(Opening(index=i, center=center, radius=radius, normal=n / np.linalg.norm(n), loop=lp))
+        openings.append(Opening(index=i, center=center, radius=radius, normal=n / np.linalg.norm(n), loop=lp,
+                                planar=bool(planar), deviation=float(dev)))
     return Repaired(vertices=v, faces=f.astype(np.int32), cap_faces=is_cap, openings=openings,
                     normals_flipped=normals_flipped)
