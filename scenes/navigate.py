@@ -3,12 +3,17 @@
     python -m scenes.navigate                                  # phantom, aneurysm, browser viewer
     python -m scenes.navigate --test --viewer null             # headless check (exit 1 unless reached)
     python -m scenes.navigate --vessel arch.stl --units mm --inlet X Y Z --target-point X Y Z
+    python -m scenes.navigate --vessel aorta.stl --units mm --list-openings [--json out.json]
+    python -m scenes.navigate --vessel closed.stl --units mm --inlet X Y Z --inlet-dir 0 1 0 --target-point X Y Z
+    python -m scenes.navigate --case aorta_vmtk --test --viewer null           # a named case (cases.PRESETS)
 
 The default vessel is the procedural phantom (``--seed``) with its aneurysm as the target
-(``--target NAME`` picks another named target). A user's own lumen mesh (STL/OBJ/PLY, open at its
-openings as segmented anatomies are, normals either way) is given with ``--vessel PATH --units
-mm|m`` and the inlet and target points in the mesh's units; the inlet is the opening nearest to
-``--inlet``. The route is planned from the mesh alone (voxel flood and clearance-weighted
+(``--target NAME`` picks another named target). A user's own lumen mesh (STL/OBJ/PLY/VTP/VTK, open
+at its openings or closed, normals either way) is given with ``--vessel PATH --units mm|cm|m`` and
+the inlet and target points in the mesh's units; the inlet is opening ``--inlet-opening K`` (see
+``--list-openings``) or the opening nearest to ``--inlet``; a closed surface (or an inlet point away
+from the openings) with ``--inlet-dir`` is cut open by the plane through ``--inlet`` normal to it,
+and what was cut is printed. ``--case NAME`` runs a named real or generated case. The route is planned from the mesh alone (voxel flood and clearance-weighted
 Dijkstra, :mod:`warp_rods.vessels.route`).
 
 The guidewire (defaults from Kim et al., Sci. Robot. 2019, see :mod:`warp_rods.navigation.robot`)
@@ -44,12 +49,19 @@ def build_parser():
     v = p.add_argument_group("vessel")
     v.add_argument("--seed", type=int, default=0, help="procedural phantom seed")
     v.add_argument("--target", default="aneurysm", help="named target of the phantom")
-    v.add_argument("--vessel", metavar="PATH", default=None, help="your own lumen mesh (STL/OBJ/PLY)")
-    v.add_argument("--units", choices=("mm", "m"), default=None, help="units of --vessel and of the points")
+    v.add_argument("--case", default=None, help="a named case (real anatomies, generated user-style meshes): "
+                   "aorta_vmtk, carotid_gmsh, capped_phantom, arch_descending, coarse_arch; --target picks its target")
+    v.add_argument("--vessel", metavar="PATH", default=None, help="your own lumen mesh (STL/OBJ/PLY/VTP/VTK)")
+    v.add_argument("--units", choices=("mm", "cm", "m"), default=None, help="units of --vessel and of the points")
+    v.add_argument("--list-openings", action="store_true",
+                   help="print the openings of --vessel (index, centre, radius, inward normal; mesh units) and exit")
+    v.add_argument("--inlet-opening", type=int, metavar="K", default=None,
+                   help="insert through opening K of --list-openings (instead of --inlet)")
     v.add_argument("--inlet", type=float, nargs=3, metavar=("X", "Y", "Z"), default=None,
-                   help="a point at the inlet opening (mesh units)")
+                   help="a point at the inlet opening, or inside a closed vessel's end (mesh units)")
     v.add_argument("--inlet-dir", type=float, nargs=3, metavar=("X", "Y", "Z"), default=None,
-                   help="insertion direction (into the lumen), checked against the opening")
+                   help="insertion direction (into the lumen): checked against the opening, or the normal of the "
+                        "plane that cuts a closed surface open at --inlet")
     v.add_argument("--target-point", type=float, nargs=3, metavar=("X", "Y", "Z"), default=None,
                    help="target point inside the lumen (mesh units)")
     r = p.add_argument_group("guidewire (SI units)")
@@ -95,27 +107,63 @@ def _check_args(args):
         check_positive(name, getattr(args, name))
     if args.length is not None:
         check_positive("length", args.length, "m")
+    if args.vessel is not None and args.case is not None:
+        raise ValueError("--vessel and --case exclude each other: give one")
     if args.vessel is not None:
         if args.units is None:
-            raise ValueError("--vessel needs --units mm or m (the units of the mesh and of the points)")
-        if args.inlet is None or args.target_point is None:
-            raise ValueError("--vessel needs --inlet X Y Z (a point at the inlet opening) and --target-point X Y Z")
-    elif args.inlet is not None or args.target_point is not None:
-        raise ValueError("--inlet/--target-point apply to --vessel; a phantom's target is chosen with --target NAME")
+            raise ValueError("--vessel needs --units mm, cm or m (the units of the mesh and of the points)")
+        if args.list_openings:
+            return
+        if args.inlet is not None and args.inlet_opening is not None:
+            raise ValueError("--inlet and --inlet-opening exclude each other: give one")
+        if (args.inlet is None and args.inlet_opening is None) or args.target_point is None:
+            raise ValueError("--vessel needs --inlet X Y Z (a point at the inlet opening) or --inlet-opening K, "
+                             "and --target-point X Y Z")
+    elif args.list_openings:
+        raise ValueError("--list-openings applies to --vessel PATH --units U")
+    elif (args.inlet is not None or args.target_point is not None or args.inlet_opening is not None
+          or args.inlet_dir is not None):
+        raise ValueError("--inlet/--inlet-dir/--inlet-opening/--target-point apply to --vessel; a phantom's or a "
+                         "case's target is chosen with --target NAME")
     if args.max_steps is not None and args.max_steps < 1:
         raise ValueError(f"max_steps must be >= 1, got {args.max_steps}")
 
 
-def build_case(args):
-    from warp_rods.navigation.cases import check_target, phantom_case, user_case
+def list_openings(args) -> int:
+    """--list-openings: one line per opening (mesh units), JSON with --json; exit 0."""
+    from warp_rods.navigation.cases import list_openings as openings_of
+    from warp_rods.vessels import load_lumen
 
-    if args.vessel is None:
+    lumen = load_lumen(args.vessel, units=args.units)
+    rows = openings_of(lumen)
+    write_json(args.json, {"vessel": args.vessel, "units": args.units, "openings": rows})
+    if not rows:
+        print(f"{args.vessel}: no openings (a closed surface): cut it open with --inlet X Y Z --inlet-dir DX DY DZ")
+    for o in rows:
+        c, n = ", ".join(f"{x:.4g}" for x in o["center"]), ", ".join(f"{x:.4f}" for x in o["normal"])
+        flat = "" if o["planar"] else f"  not planar ({o['deviation']:.2f} of its radius): outlet only"
+        print(f"#{o['index']}  centre ({c}) {args.units}  radius {o['radius']:.4g} {args.units}  "
+              f"inward normal ({n}){flat}")
+    return 0
+
+
+def build_case(args):
+    from warp_rods.navigation.cases import PRESETS, check_target, phantom_case, preset_case, user_case
+    from warp_rods.vessels.lumen import UNITS
+
+    units = args.units
+    if args.case is not None:
+        case = preset_case(args.case, None if args.target == "aneurysm" and args.case != "capped_phantom"
+                           else args.target)
+        units = PRESETS[args.case]["units"]
+    elif args.vessel is None:
         case = phantom_case(args.seed, args.target)
     else:
         case = user_case(args.vessel, units=args.units, inlet=args.inlet, target=args.target_point,
-                         inlet_dir=args.inlet_dir)
-    scale = 1e-3 if args.units == "mm" else 1.0
-    check_target(case.lumen, case.target, 0.5 * args.diameter, scale=scale, unit=args.units or "m")
+                         inlet_dir=args.inlet_dir, inlet_opening=args.inlet_opening)
+    if getattr(case.lumen, "cut", None) is not None and not args.quiet:
+        print(f"{case.name}: {case.lumen.cut.describe(units)}")
+    check_target(case.lumen, case.target, 0.5 * args.diameter, scale=UNITS[units or "m"], unit=units or "m")
     return case
 
 
@@ -214,6 +262,8 @@ def plot(path, case, route, res, nav) -> None:
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     _check_args(args)
+    if args.list_openings:
+        return list_openings(args)
     if args.test:
         args.viewer = "null"
     t0 = time.perf_counter()

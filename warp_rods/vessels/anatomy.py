@@ -101,7 +101,9 @@ def _route(lines: dict, target_back_mm: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def make_aortic_arch(
-    path=None, *, seed: int = 0, target_back_mm: float = 60.0, return_info: bool = False
+    path=None, *, seed: int = 0, target_back_mm: float = 60.0, return_info: bool = False,
+    ring_spacing_mm: float = _RING_SPACING_MM, ring_segments: int | None = None, open_ends=None,
+    arch_only: bool = False,
 ):
     """A coarse, open, inward-wound aortic arch in millimetres (see the module docstring).
 
@@ -109,6 +111,12 @@ def make_aortic_arch(
         path: when given, the surface is written there as binary STL (millimetres, no sidecar).
         seed: 0 gives the nominal anatomy; other seeds jitter the control points (sigma 2 mm).
         target_back_mm: how far before the right carotid's outlet the carotid target lies, along its centerline.
+        ring_spacing_mm, ring_segments: ring spacing along the tubes and vertices per ring (default: 8-12
+            by vessel); coarser values give coarser meshes (14 mm and 7: ~1,200 triangles, ~11 mm edges).
+        open_ends: names of the ends left open (default all of ``_OPENINGS``; with ``arch_only``, the
+            descending aorta ``"descending_aorta"``); the others keep their flat caps (closed ends).
+        arch_only: only the thoracic aorta from 200 mm above the bifurcation (the descending aorta, its
+            lower end an opening named ``"descending_aorta"``) over the arch, with the supra-aortic branches.
         return_info: also return a dict of landmarks (mm): ``iliac_center``, ``iliac_normal`` (into the
             lumen), ``iliac_radius``, ``carotid_target``, ``route_length`` (centerline length from the iliac
             opening to the target), ``route`` ((M,3) centerline route), ``openings`` (name -> center,
@@ -122,19 +130,37 @@ def make_aortic_arch(
     if not 10.0 <= float(target_back_mm) <= 80.0:
         raise ValueError(f"make_aortic_arch: target_back_mm={target_back_mm!r}, must be in [10, 80] mm")
     lines = _centerlines(int(seed))
-    parts, openings = [], {}
-    for name, line in lines.items():
-        pts, s = sweep.resample_polyline(line["points"], _RING_SPACING_MM)
-        radii = np.interp(s, _arc(line["points"]), line["radii"])
-        v, f, _ = sweep.tube_mesh(pts, radii, segments=line["segments"])
-        parts.append(sweep.to_manifold(v, f))
-        if name in _OPENINGS:
-            at_start = name.endswith("iliac")  # the iliacs open at their start, the rest at their far end
-            k, nb = (0, 1) if at_start else (-1, -2)
-            normal = (pts[nb] - pts[k]) / np.linalg.norm(pts[nb] - pts[k])
-            openings[name] = {"center": pts[k], "radius": float(radii[k]), "normal": normal}
     bif = lines["aorta"]
-    parts.append(sweep.sphere_manifold(bif["points"][0], _BIFURCATION_BULGE * bif["radii"][0], segments=16))
+    aorta_start = 0
+    if arch_only:  # the thoracic aorta only: from 200 mm up (its arc length) over the arch
+        aorta_start = int(np.searchsorted(_arc(bif["points"]), 200.0))
+        for name in ("right_iliac", "left_iliac"):
+            del lines[name]
+    parts, openings, ends = [], {}, {}
+    for name, line in lines.items():
+        pl, rl = line["points"], line["radii"]
+        if name == "aorta" and aorta_start:
+            pl, rl = pl[aorta_start:], rl[aorta_start:]
+        pts, s = sweep.resample_polyline(pl, float(ring_spacing_mm))
+        radii = np.interp(s, _arc(pl), rl)
+        v, f, _ = sweep.tube_mesh(pts, radii, segments=int(ring_segments or line["segments"]))
+        parts.append(sweep.to_manifold(v, f))
+        at_start = name.endswith("iliac")  # the iliacs open at their start, the rest at their far end
+        k, nb = (0, 1) if at_start else (-1, -2)
+        normal = (pts[nb] - pts[k]) / np.linalg.norm(pts[nb] - pts[k])
+        ends[name] = {"center": pts[k], "radius": float(radii[k]), "normal": normal}
+        if name == "aorta" and arch_only:
+            ends["descending_aorta"] = {"center": pts[0], "radius": float(radii[0]),
+                                        "normal": (pts[1] - pts[0]) / np.linalg.norm(pts[1] - pts[0])}
+    if open_ends is None:
+        open_ends = ["descending_aorta"] if arch_only else _OPENINGS
+    unknown = sorted(set(open_ends) - set(ends))
+    if unknown:
+        raise ValueError(f"make_aortic_arch: open_ends={list(open_ends)!r}: {unknown} are not ends of this arch "
+                         f"(ends: {sorted(ends)})")
+    openings = {k: ends[k] for k in open_ends}
+    if not arch_only:
+        parts.append(sweep.sphere_manifold(bif["points"][0], _BIFURCATION_BULGE * bif["radii"][0], segments=16))
     vertices, faces = sweep.manifold_arrays(sweep.union(parts))
     cap = np.zeros(len(faces), bool)
     for o in openings.values():
@@ -151,24 +177,27 @@ def make_aortic_arch(
         Path(path).write_bytes(trimesh.exchange.stl.export_stl(mesh))
     if not return_info:
         return vertices, faces
-    route, target = _route(lines, float(target_back_mm))
-    info = {
-        "units": "mm",
-        "iliac_center": openings["right_iliac"]["center"],
-        "iliac_normal": openings["right_iliac"]["normal"],
-        "iliac_radius": openings["right_iliac"]["radius"],
-        "carotid_target": target,
-        "route_length": float(_arc(route)[-1]),
-        "route": route,
-        "openings": openings,
-        "centerlines": {k: v["points"] for k, v in lines.items()},
-    }
+    info = {"units": "mm", "openings": openings, "ends": ends,
+            "centerlines": {k: v["points"] for k, v in lines.items()},
+            "targets": {name: _target(lines[name]["points"], float(target_back_mm))
+                        for name in ("brachiocephalic_rcca", "left_common_carotid", "left_subclavian")}}
+    if not arch_only:
+        route, target = _route(lines, float(target_back_mm))
+        info.update({"iliac_center": ends["right_iliac"]["center"], "iliac_normal": ends["right_iliac"]["normal"],
+                     "iliac_radius": ends["right_iliac"]["radius"], "carotid_target": target,
+                     "route_length": float(_arc(route)[-1]), "route": route})
     return vertices, faces, info
+
+
+def _target(points: np.ndarray, back_mm: float) -> np.ndarray:
+    """The centerline point ``back_mm`` before the far end of a vessel [mm]."""
+    s = _arc(points)
+    return points[int(np.searchsorted(s, s[-1] - back_mm))]
 
 
 def arch_info_json(info: dict) -> str:
     """The landmarks of ``make_aortic_arch(..., return_info=True)`` as JSON (lists in mm)."""
     conv = lambda a: np.asarray(a).tolist() if isinstance(a, np.ndarray) else a  # noqa: E731
-    out = {k: conv(v) for k, v in info.items() if k not in ("openings", "centerlines", "route")}
+    out = {k: conv(v) for k, v in info.items() if k not in ("openings", "ends", "centerlines", "route", "targets")}
     out["openings"] = {k: {kk: conv(vv) for kk, vv in o.items()} for k, o in info["openings"].items()}
     return json.dumps(out, indent=1)
