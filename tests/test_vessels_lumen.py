@@ -264,6 +264,20 @@ def _saddle_hole():
     return tube(z_of_end=lambda t: 0.3 * R * np.sin(2 * t))  # end loop off its plane by 0.3 R
 
 
+def test_saddle_hole_is_a_non_planar_outlet():
+    """A tube end off its plane by 0.3 R (was refused as "a hole in the wall") is now an opening flagged
+    planar=False with its deviation (0.3 R within the 24-gon's sampling of sin 2t: >= 0.29), fan-capped so
+    the surface is closed (volume of the straight tube to 5 %: the saddle's lobes cancel). Catches the
+    refusal coming back, or the flag/deviation being lost."""
+    v, f = _saddle_hole()
+    lumen = Lumen.from_arrays(v, f, name="saddle")
+    flat = [o for o in lumen.openings if o.planar]
+    bent = [o for o in lumen.openings if not o.planar]
+    assert len(flat) == 1 and len(bent) == 1
+    assert 0.29 <= bent[0].deviation <= 0.31 * R / bent[0].radius + 1e-9
+    assert lumen.volume == pytest.approx(math.pi * R**2 * L, rel=0.05)
+
+
 def _touching_holes():
     v, f = tube()
     j, i = 5, 3  # remove two triangles that share one vertex only: a bow-tie hole
@@ -307,7 +321,6 @@ BAD = [
     ("non-manifold", _non_manifold, "non-manifold"),
     ("duplicate", _duplicate, "more than once"),
     ("touching at a vertex", _touching_bodies, "non-manifold vertex"),
-    ("saddle hole", _saddle_hole, "not planar"),
     ("touching holes", _touching_holes, "self-intersecting hole"),
     ("crossing holes", _crossing_holes, "cross each other"),
     ("mobius", _mobius, "not orientable"),
@@ -342,12 +355,12 @@ def test_bad_files_and_units(tmp_path):
     good_mm = _write(tmp_path, v * 1e3, f, name="mm.stl")
     with pytest.raises(ValueError, match="units is required"):
         load_lumen(good_mm)
-    with pytest.raises(ValueError, match="units must be 'mm' or 'm'.*'cm'"):
-        load_lumen(good_mm, units="cm")
-    with pytest.raises(ValueError, match=r"mm\.stl.*units='m'.*millimetres read as metres: pass units='mm'"):
+    with pytest.raises(ValueError, match="units must be 'mm', 'cm' or 'm'.*'km'"):
+        load_lumen(good_mm, units="km")
+    with pytest.raises(ValueError, match=r"mm\.stl.*units='m'.*looks like mm read as m: pass units='mm'"):
         load_lumen(good_mm, units="m")
     good_m = _write(tmp_path, v, f, name="m.stl")
-    with pytest.raises(ValueError, match="metres read as millimetres: pass units='m'"):
+    with pytest.raises(ValueError, match="looks like m read as mm: pass units='m'"):
         load_lumen(good_m, units="mm")
     tiny = _write(tmp_path, v * 1e-6, f, name="tiny.stl")
     with pytest.raises(ValueError, match="implausible scale for units='m'"):

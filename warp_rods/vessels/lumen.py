@@ -315,7 +315,11 @@ def read_mesh(path, src: str) -> tuple[np.ndarray, np.ndarray]:
     if ext not in FORMATS:
         raise ValueError(f"{src}: unsupported format {ext!r} (STL, OBJ, PLY, VTP, VTK or VTU)")
     try:
-        if ext in (".vtp", ".vtk", ".vtu"):
+        if ext == ".vtp":  # meshio has no PolyData reader
+            from .vtp import read_vtp
+
+            v, f = read_vtp(path)
+        elif ext in (".vtk", ".vtu"):
             import meshio  # at the file edge only
 
             m = meshio.read(path)
