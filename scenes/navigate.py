@@ -75,7 +75,41 @@ def build_parser():
     n.add_argument("--max-steps", type=int, default=None, help="cap on increments (default: from the rod length)")
     n.add_argument("--speed-mm-s", type=float, default=10.0, help="insertion speed in the viewer [mm/s]")
     p.add_argument("--seconds", type=float, default=0.0, help="viser: run this long, then exit (0: until Ctrl-C)")
+    add_steering_flags(p)
     return p
+
+
+def add_steering_flags(p) -> None:
+    """Steering limits and the reach criterion (warp_rods.navigation.limits / reach)."""
+    from warp_rods.navigation.limits import SteeringLimits
+
+    d = SteeringLimits()
+    s = p.add_argument_group("steering limits and reach")
+    s.add_argument("--reach-mm", type=float, default=2.0,
+                   help="reached: tip within this arc length along the route of the target [mm], inside its vessel")
+    s.add_argument("--max-field-step-mt", type=float, default=d.max_field_step * 1e3,
+                   help="largest field change per increment [mT]")
+    s.add_argument("--max-turn-deg", type=float, default=d.max_turn_deg,
+                   help="largest field direction (or magnet axis) change per increment [deg]")
+    s.add_argument("--magnet-distance-mm", type=float, nargs=2, metavar=("MIN", "MAX"),
+                   default=(d.min_distance * 1e3, d.max_distance * 1e3), help="magnet centre to tip distance bounds [mm]")
+    s.add_argument("--max-magnet-step-mm", type=float, default=d.max_magnet_step * 1e3,
+                   help="largest magnet translation per increment [mm]")
+    s.add_argument("--open-loop", action="store_true",
+                   help="closed-form elastica commands only (no sensitivity feedback), still rate limited")
+
+
+def steering_limits(args):
+    """The SteeringLimits of the flags (ValueError naming the flag's parameter when out of range)."""
+    from warp_rods.navigation.limits import SteeringLimits
+
+    check_reach = float(args.reach_mm)
+    if not (math.isfinite(check_reach) and check_reach > 0.0):
+        raise ValueError(f"reach_mm must be > 0 (mm), got {args.reach_mm}")
+    return SteeringLimits(max_field=args.max_field_mt * 1e-3, max_field_step=args.max_field_step_mt * 1e-3,
+                          max_turn_deg=args.max_turn_deg, min_distance=args.magnet_distance_mm[0] * 1e-3,
+                          max_distance=args.magnet_distance_mm[1] * 1e-3, max_magnet_step=args.max_magnet_step_mm * 1e-3,
+                          closed_loop=not args.open_loop)
 
 
 def _check_args(args):
@@ -88,6 +122,7 @@ def _check_args(args):
     if not (math.isfinite(args.friction) and args.friction >= 0.0):
         raise ValueError(f"friction must be >= 0 and finite, got {args.friction}")
     check_positive("max_field_mt", args.max_field_mt, "mT")
+    steering_limits(args)  # the steering flags' ranges (SteeringLimits validates them)
     check_positive("speed_mm_s", args.speed_mm_s, "mm/s")
     if not (math.isfinite(args.seconds) and args.seconds >= 0.0):
         raise ValueError(f"seconds must be >= 0, got {args.seconds}")
@@ -134,7 +169,7 @@ def build_navigator(args, case, route):
                          max_edge=max(max_edge, 1e-3))
     return Navigator(spec, case.lumen, case.inlet, route, case.target, source=args.source,
                      increment=args.increment_mm * 1e-3, friction=args.friction, device=args.device,
-                     steering={"max_field": args.max_field_mt * 1e-3})
+                     limits=steering_limits(args), reach_tolerance=args.reach_mm * 1e-3)
 
 
 def summary(nav, res, route, setup_time: float) -> dict:

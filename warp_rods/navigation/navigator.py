@@ -4,10 +4,13 @@
 :class:`~warp_rods.navigation.steering.SteeringController` and advances one increment per
 :meth:`Navigator.step`:
 
-* **inserting**: the controller sets the field from the current shape, the clamp advances by
-  ``increment``; the target is **reached** when the tip is within ``reach_tolerance`` of it
-  (default: the larger of 2 mm and the target's wall clearance, i.e. the tip is inside the ball
-  of lumen around the target — for an aneurysm target at the sac's centre, inside the sac);
+* **inserting**: the controller sets the field from the current shape — the closed-form
+  feedforward, then (once an equilibrium has converged) the closed-loop update from the tip's
+  sensitivity, within the :class:`~warp_rods.navigation.limits.SteeringLimits` — and the clamp
+  advances by ``increment``; the target is **reached** when the tip's arc length along the route
+  is within ``reach_tolerance`` (default 2 mm) of the target's and the tip is inside the target's
+  vessel (:mod:`~warp_rods.navigation.reach`: a tip in a neighbouring vessel near the target is
+  not there);
 * when the controller reports the tip off the route or stalled, the navigator **retracts** by
   ``retract_length`` (default max(15 mm, 3·L_tip)), then retries with the controller's next
   setting (:data:`~warp_rods.navigation.steering.RETRY_SCHEDULE`); ``max_retractions`` ends it;
@@ -16,6 +19,11 @@
   retract and retry (a failure while retracting: the next retraction increment starts again
   from the last equilibrium); more than 10 failures end the run as ``failed`` with the message.
   The rod being pushed in completely ends it as ``exhausted``.
+* every run that does not reach the target ends with the reason (:attr:`NavigationResult.message`)
+  and the furthest point reached (route arc length and tip position);
+* every increment is recorded (:mod:`~warp_rods.navigation.record`): the control, the wall's
+  largest and total force, the proximal insertion force, the depth, the tip's route arc length
+  and the events (retract, retry, failures), in :attr:`Navigator.history`.
 
 A scene may also drive it by hand (:meth:`Navigator.step` with ``auto=False``, a field and a
 signed increment): the viewer's insert/retract buttons do that.
@@ -31,6 +39,9 @@ import numpy as np
 
 from .insertion import IncrementReport, Insertion
 from .robot import GuidewireSpec
+from .limits import SteeringLimits
+from .reach import ReachStatus, reach_status
+from .record import increment_row
 from .steering import RoutePath, SteeringCommand, SteeringController
 
 
@@ -40,9 +51,12 @@ class NavigationResult:
 
     reached: bool
     outcome: str  # "reached", "failed", "exhausted", "gave up", "step limit", "running"
-    message: str
+    message: str  # the reason, for any outcome but "reached"
     tip_position: np.ndarray
-    tip_distance_to_target: float
+    tip_distance_to_target: float  # Euclidean [m]
+    tip_arc_error: float  # |s_tip − s_target| along the route [m]
+    furthest_s: float  # largest tip arc length along the route reached in the run [m]
+    furthest_position: np.ndarray  # the tip position there [m]
     insertion_length: float
     retractions: int
     steps: int
@@ -67,16 +81,26 @@ class Navigator:
         source: ``"uniform"`` or ``"magnet"``.
         increment: insertion per step [m] (default 1 mm).
         friction: Coulomb coefficient μ.
-        reach_tolerance: distance of tip to target that counts as reached [m] (default above).
+        reach_tolerance: arc-length distance along the route of tip to target that counts as
+            reached [m] (default 2 mm); ``reach_margin``: how far beyond the local lumen radius the
+            tip may lie from the route and still be in the target's vessel [m] (default r).
         retract_length, max_retractions: see the module docstring.
+        limits: the :class:`SteeringLimits` (or a dict of its fields).
         steering: keyword overrides of :class:`SteeringController`.
+        command_hook: ``hook(navigator, command) -> command | None``, called on every automatic
+            command before the limits (a disturbance or an operator's override: tests force a
+            wrong branch or a jammed tip with it); None keeps the controller's.
+        record_forces: measure wall and insertion forces every increment (costs two extra
+            evaluations of the contact term per increment).
     """
 
     def __init__(self, spec: GuidewireSpec, lumen, inlet, route, target, *, source: str = "uniform",
                  increment: float = 1e-3, friction: float = 0.05, reach_tolerance: float | None = None,
                  retract_length: float | None = None, max_retractions: int = 6, device: str = "cpu",
                  force_tolerance: float = 1e-2, steering: dict | None = None, contact_options: dict | None = None,
-                 warm_start: str = "slide", insertion_options: dict | None = None):
+                 warm_start: str = "slide", insertion_options: dict | None = None,
+                 limits: SteeringLimits | dict | None = None, reach_margin: float | None = None,
+                 command_hook=None, record_forces: bool = True):
         import warp_rods as wr
         from ..fields import DipoleField
         from .steering import MAGNET_MOMENT
@@ -118,16 +142,27 @@ class Navigator:
                                    tolerance=tolerance, contact_options=contact, warm_start=warm_start, **insertion)
         gw = self.insertion.guidewire
         sec = spec.section
+        if limits is None:
+            limits = SteeringLimits()
+        elif not isinstance(limits, SteeringLimits):
+            limits = SteeringLimits(**dict(limits))
+        self.limits = limits
         self.controller = SteeringController(
             self.path, tip_length=spec.tip_length, tip_stiffness=spec.tip_modulus * sec.second_moments[0],
             tip_moment_per_field=spec.magnetization * sec.area, rod_radius=spec.radius, source=source,
-            **(steering or {}))
+            limits=limits, **(steering or {}))
         self.junction = gw.tip_base_node
         self.increment = float(increment)
         lq = lumen.query(self.target[None])
         self.target_clearance = float(lq.clearance[0])
-        self.reach_tolerance = (max(2e-3, self.target_clearance) if reach_tolerance is None
-                                else float(reach_tolerance))
+        self.reach_tolerance = 2e-3 if reach_tolerance is None else float(reach_tolerance)
+        self.reach_margin = spec.radius if reach_margin is None else float(reach_margin)
+        if not (math.isfinite(self.reach_tolerance) and self.reach_tolerance > 0.0):
+            raise ValueError(f"reach_tolerance must be > 0 (m), got {reach_tolerance}")
+        if not (math.isfinite(self.reach_margin) and self.reach_margin >= 0.0):
+            raise ValueError(f"reach_margin must be >= 0 (m), got {reach_margin}")
+        self.command_hook = command_hook
+        self.record_forces = bool(record_forces)
         self.retract_length = max(15e-3, 3.0 * spec.tip_length) if retract_length is None else float(retract_length)
         self.max_retractions = int(max_retractions)
         self.retractions = 0
@@ -142,8 +177,14 @@ class Navigator:
         self._solve_time = 0.0
         self.trail = [self.tip.copy()]
         self.last_command: SteeringCommand | None = None
+        self.applied: SteeringCommand | None = None  # the command in the field now (limited)
         self.last_report: IncrementReport | None = None
         self.events: list[dict] = []
+        self.history: list[dict] = []
+        self.sensitivity_failures = 0
+        self.reach: ReachStatus | None = None
+        self._update_reach()
+        self.furthest_s, self.furthest_position = self.reach.s_tip, self.tip
 
     # -- read-outs -----------------------------------------------------------------------------
     @property
@@ -171,31 +212,75 @@ class Navigator:
         if self.source == "uniform":
             self.field.set(b)
             return
-        from .steering import MAGNET_MOMENT, MIN_STANDOFF, MU0
+        from .steering import MAGNET_MOMENT, MU0
 
         strength = float(np.linalg.norm(b))
         if strength == 0.0:
             return
         d = b / strength
-        standoff = max((MU0 * 2.0 * MAGNET_MOMENT / (4.0 * math.pi * strength)) ** (1.0 / 3.0), MIN_STANDOFF)
+        standoff = float(np.clip((MU0 * 2.0 * MAGNET_MOMENT / (4.0 * math.pi * strength)) ** (1.0 / 3.0),
+                                 self.limits.min_distance, self.limits.max_distance))
         x = self.insertion.state.x.numpy()
         self.field.set(moment=MAGNET_MOMENT * d, position=x[self.junction] + standoff * d)
 
     # -- one increment -------------------------------------------------------------------------
+    def _update_reach(self) -> None:
+        c = self.controller
+        self.reach = reach_status(self.path, self.tip, self.target, tolerance=self.reach_tolerance,
+                                  margin=self.reach_margin, s_hint=c._s_tip, window=c.window)
+
+    def _command(self, x: np.ndarray) -> SteeringCommand:
+        """This increment's command: the closed-form feedforward, the closed-loop update from the
+        converged equilibrium's sensitivity, the hook, the limits (see the module docstring)."""
+        from .closedloop import tip_sensitivity
+
+        ctl = self.controller
+        ff = ctl.command(x, self.junction)
+        cmd = ff
+        prev = self.applied
+        converged = self.last_report is not None and self.last_report.converged
+        if self.limits.closed_loop and prev is not None and converged:
+            try:
+                if self.source == "uniform":
+                    jt, _ = tip_sensitivity(self.insertion, "uniform", self.field)
+                else:
+                    d = float(np.linalg.norm(prev.magnet_position - x[-1]))
+                    p = np.concatenate([prev.magnet_position, prev.magnet_axis])
+                    jt, _ = tip_sensitivity(self.insertion, "magnet", self.field, p, scale=d)
+                if not np.all(np.isfinite(jt)):
+                    raise ValueError("non-finite tip sensitivity")
+                cmd = ctl.closed_loop(ff, x, prev, jt)
+            except ValueError as exc:  # a marginally stable equilibrium: the feedforward alone
+                self.sensitivity_failures += 1
+                self.events.append({"step": self.steps + 1, "event": "sensitivity unavailable", "message": str(exc)})
+        if self.command_hook is not None:
+            cmd = self.command_hook(self, cmd) or cmd
+        return ctl.limit(cmd, prev, x)
+
+    def _apply(self, cmd: SteeringCommand) -> None:
+        self._apply_field(cmd)
+        self.applied = cmd
+
+    def _record(self, cmd, events: list[str]) -> None:
+        self.history.append(increment_row(self, cmd, events, self.record_forces))
+
+    def _event(self, name: str, **info) -> str:
+        self.events.append({"step": self.steps, "event": name, "inserted": self.insertion.inserted,
+                            "s_tip": self.reach.s_tip, **info})
+        return name
+
     def step(self, *, auto: bool = True, delta: float | None = None) -> IncrementReport | None:
         """One increment: automatic (controller + insertion/retraction) or manual (``delta`` [m],
         field as last set). Returns the insertion's report (None once done in automatic mode)."""
         if auto and self.done:
             return None
         x = self.insertion.state.x.numpy()
+        cmd = None
         if auto:
-            cmd = self.controller.command(x, self.junction)
+            cmd = self._command(x)
             self.last_command = cmd
-            self._apply_field(cmd)
-            if self.mode == "retracting":
-                d = -min(self.increment, self._retract_left)
-            else:
-                d = self.increment
+            self._apply(cmd)
+            d = -min(self.increment, self._retract_left) if self.mode == "retracting" else self.increment
         else:
             d = self.increment if delta is None else float(delta)
         report = self.insertion.advance(d)
@@ -203,31 +288,40 @@ class Navigator:
         self._solve_time += report.solve_time_s
         self.steps += 1
         self.trail.append(self.tip.copy())
+        self._update_reach()
+        if self.reach.s_tip > self.furthest_s and self.reach.inside:
+            self.furthest_s, self.furthest_position = self.reach.s_tip, self.tip
+        events: list[str] = []
+        try:
+            self._advance_mode(report, auto, events)
+        finally:
+            self._record(cmd, events)
+        return report
+
+    def _advance_mode(self, report, auto: bool, events: list[str]) -> None:
         if not report.converged:
             # the state is still the last converged equilibrium (the insertion restored it): in
             # automatic mode a relaxation that fails even at 1/8 of the increment is treated like a
             # jammed tip — reported as an event, retracted and retried; otherwise the run stops
             self.relax_failures += 1
-            self.events.append({"step": self.steps, "event": "relaxation failed", "message": report.message,
-                                "inserted": self.insertion.inserted})
+            events.append(self._event("relaxation failed", message=report.message))
             if not auto or self.relax_failures > self.max_relax_failures:
-                self.outcome, self.message = "failed", report.message
-                return report
+                self._fail("failed", f"relaxation failed: {report.message}")
+                return
             if self.mode == "retracting":
-                return report  # the next retraction increment starts again from the last equilibrium
+                return  # the next retraction increment starts again from the last equilibrium
             if self.retractions >= self.max_retractions:
-                self.outcome, self.message = "failed", report.message
-                return report
-            self.retractions += 1
-            self.mode = "retracting"
-            self._retract_left = self.retract_length
-            return report
+                self._fail("failed", f"relaxation failed after {self.retractions} retractions: {report.message}")
+                return
+            self._start_retraction(events)
+            return
         if not auto:
-            return report
-        if self.tip_distance <= self.reach_tolerance:
+            return
+        if self.reach.reached:
             self.outcome = "reached"
-            self.message = f"tip {self.tip_distance * 1e3:.2f} mm from the target after {self.steps} increments"
-            return report
+            self.message = (f"tip {self.reach.arc_error * 1e3:.2f} mm along the route from the target "
+                            f"({self.reach.euclidean * 1e3:.2f} mm straight) after {self.steps} increments")
+            return
         if self.mode == "retracting":
             self._retract_left -= -report.applied
             if self._retract_left <= 1e-9 or self.insertion.inserted <= 0.0:
@@ -236,23 +330,30 @@ class Navigator:
                 x = self.insertion.state.x.numpy()
                 s_tip, _ = self.path.project(x[-1])
                 self.controller.reset_progress(s_tip)
-            return report
+                self._update_reach()
+                events.append(self._event("retry", attempt=self.retractions))
+            return
         verdict = self.controller.check(self.last_command, self.insertion.inserted)
         if verdict is not None:
+            events.append(self._event(verdict))
             if self.retractions >= self.max_retractions:
-                self.outcome = "gave up"
-                self.message = f"{verdict} again after {self.retractions} retractions"
-                return report
-            self.retractions += 1
-            self.events.append({"step": self.steps, "event": verdict, "s_tip": self.last_command.s_tip,
-                                "inserted": self.insertion.inserted})
-            self.mode = "retracting"
-            self._retract_left = self.retract_length
-            return report
+                self._fail("gave up", f"{verdict} again after {self.retractions} retractions")
+                return
+            self._start_retraction(events)
+            return
         if self.insertion.inserted >= self.spec.length - 2.0 * self.spec.tip_length:
-            self.outcome = "exhausted"
-            self.message = "the guidewire is fully inserted without reaching the target"
-        return report
+            self._fail("exhausted", "the guidewire is fully inserted without reaching the target")
+
+    def _start_retraction(self, events: list[str]) -> None:
+        self.retractions += 1
+        self.mode = "retracting"
+        self._retract_left = self.retract_length
+        events.append(self._event("retract", length=self.retract_length))
+
+    def _fail(self, outcome: str, reason: str) -> None:
+        self.outcome = outcome
+        self.message = (f"{reason}; furthest point reached: {self.furthest_s * 1e3:.1f} mm of the "
+                        f"{self.path.length * 1e3:.1f} mm route")
 
     def run(self, max_steps: int | None = None, *, progress: bool = False, callback=None) -> NavigationResult:
         """Step automatically until done (or ``max_steps``); ``callback(navigator)`` after each step."""
@@ -275,14 +376,16 @@ class Navigator:
         if bar is not None:
             bar.close()
         if not self.done:
-            self.outcome, self.message = "step limit", f"not reached after {self.steps} increments"
+            self._fail("step limit", f"not reached after {self.steps} increments")
         return self.result()
 
     def result(self) -> NavigationResult:
         ins = self.insertion
         return NavigationResult(
             reached=self.outcome == "reached", outcome=self.outcome, message=self.message, tip_position=self.tip,
-            tip_distance_to_target=self.tip_distance, insertion_length=ins.inserted, retractions=self.retractions,
+            tip_distance_to_target=self.tip_distance, tip_arc_error=self.reach.arc_error,
+            furthest_s=self.furthest_s, furthest_position=np.asarray(self.furthest_position),
+            insertion_length=ins.inserted, retractions=self.retractions,
             steps=self.steps, relaxes=ins.total_relaxes, iterations=ins.total_iterations,
             max_penetration=ins.worst_penetration, min_clearance=ins.min_clearance_seen,
             wall_time_s=time.perf_counter() - self._t0, solve_time_s=self._solve_time,

@@ -5,8 +5,9 @@ At every insertion increment the controller
 1. projects the body–tip junction and the tip onto the route (a windowed projection that only
    searches near the previous arc length, so that a route folding back near itself cannot make
    the progress jump), giving ``s_junction`` and ``s_tip``;
-2. aims at the route point a ``lookahead`` ahead of the junction and takes the bend the tip
-   needs, θ = angle between the junction tangent t₀ and the aim direction d (in the plane of
+2. aims at the route point a ``lookahead`` ahead of the tip's projection (by default a few local
+   lumen radii, :meth:`SteeringLimits.lookahead`) and takes the bend the tip needs, θ = angle
+   between the junction tangent t₀ and the aim direction d from the junction (in the plane of
    t₀ and d);
 3. chooses the field from the closed form of the hard-magnetic elastica for the tip as a
    cantilever clamped at the junction (eq. 41, Λ = ½Φ²(φ, θ_L)): the torque m×B turns the
@@ -14,23 +15,31 @@ At every insertion increment the controller
    Λ = M·B·A·L_tip²/(E·I) bends the free tip by θ_L(φ, Λ). The controller takes φ = ``overshoot``·θ
    (default 1.3: more makes the tip bounce from wall to wall in wide vessels; at least θ + 10°,
    at most 165°) and the load that gives θ_L = θ; the strength is
-   B = Λ·E·I/(M·A·L_tip²), bounded to [``min_field``, ``max_field``] (default 2–30 mT, the range of
-   clinical electromagnetic navigation systems and of Kim et al. 2019). When the bound binds, φ
-   is raised (bisection) until the bounded load gives θ where it can;
+   B = Λ·E·I/(M·A·L_tip²), bounded to [``min_field``, ``max_field``] of the
+   :class:`~warp_rods.navigation.limits.SteeringLimits` (default 2–30 mT). When the bound binds,
+   φ is raised (bisection) until the bounded load gives θ where it can;
 4. for a permanent magnet (``source="magnet"``): a point dipole of the moment of an N52 cylinder
    (Ø 50 mm × 50 mm, Br = 1.45 T, |m| = Br·V/μ0 ≈ 113 A·m², the magnet size Kim et al. used) is
    placed on the line through the junction along the wanted field direction b̂, moment ∥ b̂, at the
-   standoff D where its on-axis field μ0·2|m|/(4π·D³) has the wanted strength (D ≥ 60 mm): on the
-   dipole's axis the field is parallel to the moment, so the junction sees B ∥ b̂ (elsewhere the
-   field and its gradient differ, and the simulation uses the full dipole field).
+   standoff D where its on-axis field μ0·2|m|/(4π·D³) has the wanted strength (D within the
+   limits' distance bounds): on the dipole's axis the field is parallel to the moment, so the
+   junction sees B ∥ b̂ (elsewhere the field and its gradient differ, and the simulation uses the
+   full dipole field).
+
+This closed form is the **feedforward** (and the first command). The navigator then closes the
+loop (:meth:`SteeringController.closed_loop`, :mod:`warp_rods.navigation.closedloop`): from the
+converged equilibrium's sensitivity of the simulated tip tangent to the control (contact, graded
+body and gradient force included) a damped least-squares update turns the tip toward the route
+heading, and :meth:`SteeringController.limit` keeps every command within the field rate limits
+or the magnet workspace.
 
 Wrong-branch and stall detection (:meth:`SteeringController.check`): the tip has left the
 route's tube when its distance from the route exceeds the local lumen radius (the route's largest
 clearance over the last two lookaheads, plus the rod radius) plus ``off_route_margin``; progress has stalled when the
 tip's arc length advanced less than ``stall_fraction`` of the insertion over the last
 ``stall_window`` of insertion. Either asks the navigator to retract and retry with the next
-entry of :data:`RETRY_SCHEDULE` (lookahead and strength changed; the field never above
-:data:`MAX_RETRY_FIELD` = 40 mT).
+entry of :data:`RETRY_SCHEDULE` (lookahead and overshoot changed; the limits, ``max_field``
+included, are the same for every try).
 """
 
 from __future__ import annotations
@@ -40,6 +49,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .closedloop import dls_step, heading_error
+from .limits import SteeringLimits, limit_field, limit_magnet
+
 MU0 = 4.0e-7 * math.pi  # vacuum permeability [T·m/A]
 
 #: N52 cylinder of Ø 50 mm × 50 mm (remanence 1.45 T): equivalent dipole moment [A·m²].
@@ -47,14 +59,10 @@ MAGNET_REMANENCE = 1.45  # T
 MAGNET_DIAMETER = 0.05  # m
 MAGNET_HEIGHT = 0.05  # m
 MAGNET_MOMENT = MAGNET_REMANENCE * math.pi * (0.5 * MAGNET_DIAMETER) ** 2 * MAGNET_HEIGHT / MU0
-MIN_STANDOFF = 0.06  # m: centre of the magnet at least this far from the junction
 
-#: Largest field any retry uses [T] (the upper end of clinical navigation systems' tens of mT).
-MAX_RETRY_FIELD = 40e-3
-
-#: Successive tries after a wrong branch or a stall: (lookahead factor, field factor, overshoot).
-RETRY_SCHEDULE = ((1.0, 1.0, 1.3), (0.5, 1.0, 1.3), (0.6, 1.3, 2.0), (1.6, 1.0, 1.3), (0.8, 1.6, 2.5),
-                  (0.4, 1.3, 1.6), (1.3, 1.3, 1.0))
+#: Successive tries after a wrong branch or a stall: (lookahead factor, overshoot). No entry
+#: changes a limit: ``SteeringLimits.max_field`` bounds every try.
+RETRY_SCHEDULE = ((1.0, 1.3), (0.5, 1.3), (0.6, 2.0), (1.6, 1.3), (0.8, 2.5), (0.4, 1.6), (1.3, 1.0))
 
 
 def _unit(v) -> np.ndarray:
@@ -125,6 +133,16 @@ class SteeringCommand:
     field_angle: float  # φ from the junction tangent [rad]
     magnet_position: np.ndarray | None = None  # magnet source only [m]
     magnet_moment: np.ndarray | None = None  # [A·m²]
+    desired_heading: np.ndarray | None = None  # unit direction the tip should point [world]
+    heading_error: float = math.nan  # angle of the simulated tip tangent from it [rad]
+    mode: str = "feedforward"  # "feedforward" (closed form) or "closed loop"
+    limited: bool = False  # a rate limit or the workspace changed the command
+
+    @property
+    def magnet_axis(self) -> np.ndarray | None:
+        if self.magnet_moment is None:
+            return None
+        return self.magnet_moment / np.linalg.norm(self.magnet_moment)
 
 
 @dataclass
@@ -138,8 +156,10 @@ class SteeringController:
         tip_moment_per_field: M·A [A·m] (load Λ = M·A·B·L_tip²/(E·I)).
         rod_radius: [m] (the route tube's radius is the route clearance plus this).
         source: ``"uniform"`` (an electromagnetic navigation system's uniform field) or ``"magnet"``.
-        lookahead: aim distance ahead of the junction [m] (default 1.5·L_tip + 2 mm).
-        min_field, max_field: bounds on |B| [T].
+        lookahead: aim distance ahead of the tip's route projection [m] (default: from the local
+            lumen radius, :meth:`SteeringLimits.lookahead`).
+        limits: the :class:`~warp_rods.navigation.limits.SteeringLimits` (field bounds and slew,
+            magnet workspace, damping); ``min_field``/``max_field`` read them.
         overshoot: φ/θ, the field angle over the wanted bend.
     """
 
@@ -150,8 +170,7 @@ class SteeringController:
     rod_radius: float
     source: str = "uniform"
     lookahead: float | None = None
-    min_field: float = 2e-3
-    max_field: float = 30e-3
+    limits: SteeringLimits | None = None
     overshoot: float = 1.3
     aim: str = "point"
     off_route_margin: float | None = None
@@ -167,24 +186,39 @@ class SteeringController:
             self.route = RoutePath(self.route.points, getattr(self.route, "clearance", None))
         if self.source not in ("uniform", "magnet"):
             raise ValueError(f"source must be 'uniform' or 'magnet', got {self.source!r}")
-        if not (0.0 < self.min_field <= self.max_field):
-            raise ValueError(f"field bounds must satisfy 0 < min_field <= max_field (T), got "
-                             f"{self.min_field}, {self.max_field}")
+        if self.limits is None:
+            self.limits = SteeringLimits()
+        if not isinstance(self.limits, SteeringLimits):
+            self.limits = SteeringLimits(**dict(self.limits))
+        self._fixed_lookahead = self.lookahead
+        self._look_factor = 1.0
         if self.lookahead is None:
-            self.lookahead = 1.5 * self.tip_length + 2e-3
+            self.lookahead = self.limits.lookahead(self.route.clearance_at(0.0))
         if self.off_route_margin is None:
             self.off_route_margin = 2.0 * self.rod_radius
-        self._base = (float(self.lookahead), float(self.max_field), float(self.overshoot))
+        self._base_overshoot = float(self.overshoot)
+
+    @property
+    def min_field(self) -> float:
+        return self.limits.min_field
+
+    @property
+    def max_field(self) -> float:
+        return self.limits.max_field
+
+    def _update_lookahead(self, s_tip: float) -> None:
+        base = (self._fixed_lookahead if self._fixed_lookahead is not None
+                else self.limits.lookahead(self.route.clearance_at(s_tip)))
+        self.lookahead = base * self._look_factor
 
     # -- retries -------------------------------------------------------------------------------
     def retune(self, attempt: int) -> None:
         """Switch to entry ``attempt`` of :data:`RETRY_SCHEDULE` (cyclic)."""
         self.attempt = attempt
-        la, bf, ov = RETRY_SCHEDULE[attempt % len(RETRY_SCHEDULE)]
-        look, bmax, _ = self._base
-        self.lookahead = look * la
-        self.max_field = min(bmax * bf, MAX_RETRY_FIELD)
-        self.overshoot = ov
+        la, ov = RETRY_SCHEDULE[attempt % len(RETRY_SCHEDULE)]
+        self._look_factor = la
+        self.overshoot = ov * self._base_overshoot / RETRY_SCHEDULE[0][1]
+        self._update_lookahead(self._s_tip)
 
     def reset_progress(self, s_tip: float) -> None:
         """Forget the stall history (after a retraction), keeping the projection hint at ``s_tip``."""
@@ -222,13 +256,14 @@ class SteeringController:
         """The field for node positions ``x`` (N+1, 3) [m]; the tip is the last node."""
         x = np.asarray(x, float)
         route = self.route
-        window = max(4.0 * self.lookahead, 0.02)
+        window = self.window
         s_tip, dist = route.project(x[-1], self._s_tip, window)
         s_j, _ = route.project(x[junction_node], self._s_junction, window)
         self._s_tip, self._s_junction = s_tip, s_j
+        self._update_lookahead(s_tip)
         t0 = _unit(x[junction_node + 1] - x[junction_node - 1])
         look = self.lookahead
-        aim = route.point_at(s_j + look)
+        aim = route.point_at(max(s_tip, s_j) + look)
         d = _unit(aim - x[junction_node])
         if float(np.linalg.norm(aim - x[junction_node])) < 1e-9:
             d = route.tangent_at(s_j)
@@ -248,12 +283,76 @@ class SteeringController:
         cmd = SteeringCommand(field=strength * b_dir, direction=b_dir, strength=strength, s_tip=s_tip,
                               s_junction=s_j, tip_distance_from_route=dist, aim_point=aim, bend_angle=theta,
                               field_angle=phi)
+        cmd.desired_heading = self.desired_heading(x)
         if self.source == "magnet":
-            standoff = max((MU0 * 2.0 * MAGNET_MOMENT / (4.0 * math.pi * strength)) ** (1.0 / 3.0), MIN_STANDOFF)
+            standoff = float(np.clip((MU0 * 2.0 * MAGNET_MOMENT / (4.0 * math.pi * strength)) ** (1.0 / 3.0),
+                                     self.limits.min_distance, self.limits.max_distance))
             cmd.magnet_position = x[junction_node] + standoff * b_dir
             cmd.magnet_moment = MAGNET_MOMENT * b_dir
             cmd.strength = MU0 * 2.0 * MAGNET_MOMENT / (4.0 * math.pi * standoff**3)
             cmd.field = cmd.strength * b_dir
+        return cmd
+
+    @property
+    def window(self) -> float:
+        """Half-width [m] of the windowed route projection around the last arc length."""
+        return max(4.0 * self.lookahead, 0.02)
+
+    def desired_heading(self, x: np.ndarray) -> np.ndarray:
+        """Unit direction from the tip (last node of ``x``) to the route point a lookahead ahead of its
+        projection (the route's end tangent once that point is the end and the tip is there)."""
+        x = np.asarray(x, float)
+        aim = self.route.point_at(self._s_tip + self.lookahead)
+        v = aim - x[-1]
+        if float(np.linalg.norm(v)) < 1e-9:
+            return self.route.tangent_at(self.route.length)
+        return _unit(v)
+
+    def closed_loop(self, ff: SteeringCommand, x: np.ndarray, previous: SteeringCommand,
+                    jt: np.ndarray) -> SteeringCommand:
+        """The damped least-squares update of the applied control ``previous`` toward the desired
+        heading (see :mod:`~warp_rods.navigation.closedloop`), ``jt`` the tip tangent's sensitivity
+        at the current equilibrium (uniform: per tesla; magnet: position columns per standoff,
+        then the axis). ``ff``: this increment's closed-form command (the prior). Not yet limited."""
+        x = np.asarray(x, float)
+        lim = self.limits
+        t = _unit(x[-1] - x[-2])
+        e, ang = heading_error(t, ff.desired_heading, math.radians(lim.max_heading_step_deg))
+        cmd = SteeringCommand(**{k: getattr(ff, k) for k in ff.__dataclass_fields__})
+        cmd.heading_error, cmd.mode = ang, "closed loop"
+        if self.source == "uniform":
+            b = previous.field + dls_step(jt, e, lim.damping, lim.prior_weight, ff.field - previous.field)
+            cmd.field = b
+            cmd.strength = float(np.linalg.norm(b))
+            cmd.direction = _unit(b)
+            return cmd
+        d = float(np.linalg.norm(previous.magnet_position - x[-1]))
+        p_prev = np.concatenate([previous.magnet_position / d, previous.magnet_axis])
+        p_ff = np.concatenate([ff.magnet_position / d, ff.magnet_axis])
+        p = p_prev + dls_step(jt, e, lim.damping, lim.prior_weight, p_ff - p_prev)
+        cmd.magnet_position = p[:3] * d
+        cmd.magnet_moment = MAGNET_MOMENT * _unit(p[3:])
+        return cmd
+
+    def limit(self, cmd: SteeringCommand, previous: SteeringCommand | None, x: np.ndarray) -> SteeringCommand:
+        """``cmd`` within the :class:`SteeringLimits` relative to the applied ``previous`` command
+        (uniform: from a zero field when None; magnet: None places it as commanded — the start
+        pose, set before the insertion begins). Sets ``cmd.limited``."""
+        lim = self.limits
+        if self.source == "uniform":
+            b_prev = np.zeros(3) if previous is None else previous.field
+            b = limit_field(b_prev, cmd.field, lim)
+            cmd.limited = bool(np.linalg.norm(b - cmd.field) > 1e-12 * max(lim.max_field, 1.0))
+            cmd.field, cmd.strength = b, float(np.linalg.norm(b))
+            cmd.direction = _unit(b) if cmd.strength > 0.0 else cmd.direction
+            return cmd
+        if previous is None:
+            return cmd
+        pos, axis = limit_magnet(previous.magnet_position, previous.magnet_axis, cmd.magnet_position,
+                                 cmd.magnet_axis, np.asarray(x, float)[-1], lim)
+        cmd.limited = bool(np.linalg.norm(pos - cmd.magnet_position) > 1e-12
+                           or np.linalg.norm(axis - cmd.magnet_axis) > 1e-12)
+        cmd.magnet_position, cmd.magnet_moment = pos, MAGNET_MOMENT * axis
         return cmd
 
     # -- supervision ---------------------------------------------------------------------------
@@ -277,4 +376,5 @@ class SteeringController:
         return None
 
 
-__all__ = ["RoutePath", "SteeringController", "SteeringCommand", "RETRY_SCHEDULE", "MAGNET_MOMENT", "MU0"]
+__all__ = ["RoutePath", "SteeringController", "SteeringCommand", "SteeringLimits", "RETRY_SCHEDULE", "MAGNET_MOMENT",
+           "MU0"]

@@ -1,0 +1,88 @@
+"""What a navigation run records per increment: the control, the wall's forces, the push, the progress.
+
+One row per increment (:func:`increment_row`), SI units, world frame:
+
+* ``inserted`` [m]: the insertion depth (the clamp's displacement from its start);
+* the control: ``field`` [T] (uniform source: the commanded B; magnet source: the dipole's field
+  at the tip), ``magnet_position`` [m] and ``magnet_axis`` (magnet source, else None);
+* ``contact_max``, ``contact_total`` [N]: the largest nodal wall force on the rod and the sum of
+  the nodal wall force magnitudes (normal + friction, the contact term's ``contact_forces``);
+* ``insertion_force`` [N]: the proximal clamp's reaction along the insertion axis
+  (:func:`warp_rods.analysis.base_reaction` · n, positive: the clamp pushes the rod in);
+* ``s_tip`` [m], ``tip`` [m], ``heading_error`` [rad], ``mode`` (``"inserting"``/``"retracting"``),
+  ``control`` (``"feedforward"``/``"closed loop"``), ``limited``, ``events`` (what happened in it).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def wall_forces(insertion) -> tuple[float, float]:
+    """(largest nodal wall force, sum of nodal wall force magnitudes) [N] at the current state."""
+    c = insertion.contact
+    if c is None or not hasattr(c, "contact_forces"):
+        return 0.0, 0.0
+    parts = c.contact_forces(insertion.model, insertion.state, insertion.control)
+    f = sum(np.asarray(p, float) for p in parts) if isinstance(parts, tuple) else np.asarray(parts, float)
+    mag = np.linalg.norm(f, axis=1)
+    return float(mag.max(initial=0.0)), float(mag.sum())
+
+
+def insertion_force(insertion) -> float:
+    """The clamp's reaction force along the insertion axis [N] (positive pushes the rod in)."""
+    from ..analysis import base_reaction
+
+    r = base_reaction(insertion.model, insertion.state, insertion.control, insertion.terms)
+    return float(np.dot(r["force"], insertion.axis))
+
+
+def field_at_tip(field, tip) -> np.ndarray:
+    """B [T] of ``field`` at ``tip`` (3,) [m]."""
+    from ..fields import field_at
+
+    b = field_at(field, np.asarray(tip, float)[None], gradient=False)
+    b = b[0] if isinstance(b, tuple) else b
+    return np.asarray(b, float).reshape(-1, 3)[0]
+
+
+def increment_row(nav, cmd, events: list[str], forces: bool = True) -> dict:
+    """The record of the increment just taken by ``nav`` under command ``cmd`` (see the module)."""
+    ins = nav.insertion
+    tip = nav.tip
+    magnet = nav.source == "magnet" and cmd is not None
+    if forces and ins.contact is not None:
+        cmax, ctot = wall_forces(ins)
+        push = insertion_force(ins)
+    else:
+        cmax = ctot = push = math.nan
+    b = field_at_tip(nav.field, tip) if magnet else (None if cmd is None else np.asarray(cmd.field, float))
+    return {
+        "step": nav.steps,
+        "inserted": float(ins.inserted),
+        "field": None if b is None else b.tolist(),
+        "magnet_position": cmd.magnet_position.tolist() if magnet else None,
+        "magnet_axis": cmd.magnet_axis.tolist() if magnet else None,
+        "contact_max": cmax,
+        "contact_total": ctot,
+        "insertion_force": push,
+        "s_tip": float(nav.reach.s_tip) if nav.reach is not None else math.nan,
+        "tip": tip.tolist(),
+        "heading_error": float(cmd.heading_error) if cmd is not None else math.nan,
+        "mode": nav.mode,
+        "control": cmd.mode if cmd is not None else "manual",
+        "limited": bool(cmd.limited) if cmd is not None else False,
+        "events": list(events),
+    }
+
+
+def history_columns(rows: list[dict]) -> dict:
+    """The rows as columns (lists), for JSON and plots."""
+    if not rows:
+        return {}
+    return {k: [r[k] for r in rows] for k in rows[0]}
+
+
+__all__ = ["wall_forces", "insertion_force", "field_at_tip", "increment_row", "history_columns"]
