@@ -17,7 +17,10 @@ starts in a straight introducer sheath behind the inlet and is pushed in by incr
 frictional wall contact (no sample of the rod's surface ever crosses the wall); the controller
 (:mod:`warp_rods.navigation.steering`) sets a uniform field, or places a permanent magnet, every
 increment so that the magnetised tip follows the route, and retracts and retries when the tip
-takes a wrong branch. "Reached": the tip within max(2 mm, the target's wall clearance) of the target.
+takes a wrong branch. "Reached": the tip's arc length along the route within ``--reach-mm`` of the
+target's, with the tip inside the target's vessel (:mod:`warp_rods.navigation.reach`). ``--json``
+adds the per-increment record (control, wall and insertion forces, depth, progress, events);
+``--plot`` also writes ``<name>_history.png`` (those against insertion depth).
 """
 
 from __future__ import annotations
@@ -173,14 +176,24 @@ def build_navigator(args, case, route):
 
 
 def summary(nav, res, route, setup_time: float) -> dict:
+    from warp_rods.navigation.record import history_columns
+
     steps = max(res.steps, 1)
     return {
+        "reach": nav.reach.as_dict(),
+        "tip_arc_error_m": res.tip_arc_error,
+        "furthest_arc_length_m": res.furthest_s,
+        "furthest_position_m": res.furthest_position,
+        "failure_reason": None if res.reached else res.message,
+        "limits": nav.limits.as_dict(),
+        "sensitivity_failures": nav.sensitivity_failures,
+        "history": history_columns(nav.history),
         "reached": res.reached,
         "outcome": res.outcome,
         "message": res.message,
         "target": nav.target,
         "target_m": nav.target,
-        "reach_tolerance_m": nav.reach_tolerance,
+        "reach_tolerance_m": nav.reach_tolerance,  # along the route (arc length)
         "tip_position_m": res.tip_position,
         "tip_distance_to_target_m": res.tip_distance_to_target,
         "insertion_length_m": res.insertion_length,
@@ -246,6 +259,52 @@ def plot(path, case, route, res, nav) -> None:
     plt.close(fig)
 
 
+def plot_history(path, hist: dict, res) -> None:
+    """The per-increment record against insertion depth: control, wall forces, insertion force,
+    tip progress along the route; retractions and retries marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    depth = np.asarray(hist["insertion_depth_m"], float) * 1e3
+    fig, axes = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
+    b = np.array([f if f is not None else [np.nan] * 3 for f in hist["field_T"]], float) * 1e3
+    ax = axes[0]
+    for k, name in enumerate("xyz"):
+        ax.plot(depth, b[:, k], lw=0.9, label=f"B{name}")
+    ax.plot(depth, np.linalg.norm(b, axis=1), "k-", lw=1.4, label="|B|")
+    ax.set_ylabel("field at the tip [mT]")
+    if any(p is not None for p in hist["magnet_position_m"]):
+        tip = np.asarray(hist["tip_position_m"], float)
+        mag = np.array([p if p is not None else [np.nan] * 3 for p in hist["magnet_position_m"]], float)
+        ax2 = ax.twinx()
+        ax2.plot(depth, np.linalg.norm(mag - tip, axis=1) * 1e3, "--", color="tab:purple", lw=1.0)
+        ax2.set_ylabel("magnet to tip [mm]", color="tab:purple")
+    ax.legend(loc="upper left", fontsize=7, ncol=4)
+    axes[1].plot(depth, np.asarray(hist["wall_force_max_N"], float) * 1e3, label="largest (one node)")
+    axes[1].plot(depth, np.asarray(hist["wall_force_total_N"], float) * 1e3, label="total (sum of magnitudes)")
+    axes[1].set_ylabel("wall contact force [mN]")
+    axes[1].legend(loc="upper left", fontsize=7)
+    axes[2].plot(depth, np.asarray(hist["insertion_force_N"], float) * 1e3, color="tab:brown")
+    axes[2].set_ylabel("proximal insertion force [mN]")
+    axes[3].plot(depth, np.asarray(hist["tip_arc_length_m"], float) * 1e3, color="tab:green")
+    axes[3].set_ylabel("tip arc length on route [mm]")
+    axes[3].set_xlabel("insertion depth [mm]")
+    for d, ev in zip(depth, hist["events"]):
+        for e in ev:
+            color = {"retract": "tab:red", "retry": "tab:blue"}.get(e, "tab:gray")
+            for a in axes:
+                a.axvline(d, color=color, lw=0.7, alpha=0.6)
+    axes[0].set_title(f"{res.outcome}: {res.steps} increments, {res.retractions} retractions "
+                      "(red: retract, blue: retry, grey: other events)", fontsize=9)
+    for a in axes:
+        a.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     _check_args(args)
@@ -274,6 +333,7 @@ def main(argv=None) -> int:
     path = plot_path(args.plot, "navigate.png")
     if path is not None:
         plot(path, case, route, res, nav)
+        plot_history(path[:-4] + "_history.png", data["history"], res)
     if not args.quiet:
         print_table(["outcome", "tip to target [mm]", "inserted [mm]", "increments", "retractions",
                      "iterations/incr.", "max penetration [m]", "wall time [s]", "increments/s"],

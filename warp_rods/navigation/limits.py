@@ -12,7 +12,8 @@ a retry changes the lookahead and the closed-form overshoot, never a limit). Def
   increments these are 30 mT/s and 150°/s; the default navigation's bifurcations (60° over
   ~6 mm) need about 10° per millimetre.
 * Magnet: centre ``min_distance`` 60 mm (a Ø 50 mm magnet next to the head) to ``max_distance``
-  300 mm from the tip, at most ``max_magnet_step`` 10 mm of translation and ``max_turn_deg`` of
+  300 mm from the tip, and never closer than the distance where its largest field is
+  ``max_field`` (91 mm for the default N52 Ø 50 × 50 mm magnet at 30 mT: one |B| bound for both sources), at most ``max_magnet_step`` 10 mm of translation and ``max_turn_deg`` of
   axis rotation per increment (a robot arm carrying the magnet moves continuously: no jumps).
 * ``damping`` 20 rad/T: the Levenberg damping λ of the closed-loop update in units of the tip
   sensitivity (a free 5 mm tip turns ~50–90 rad/T), so the update takes ~75–95 % of the
@@ -135,23 +136,36 @@ def limit_field(b_prev, b_new, limits: SteeringLimits) -> np.ndarray:
     return out
 
 
-def limit_magnet(pos_prev, axis_prev, pos_new, axis_new, tip, limits: SteeringLimits) -> tuple[np.ndarray, np.ndarray]:
+def field_distance(moment: float, strength: float) -> float:
+    """Distance [m] at which a point dipole of ``moment`` [A·m²] has the on-axis field ``strength``
+    [T] (μ0·2|m|/(4π D³)): its largest field at that distance, in any direction."""
+    return (1.0e-7 * 2.0 * float(moment) / float(strength)) ** (1.0 / 3.0)  # μ0/(4π) = 1e-7 T·m/A
+
+
+def limit_magnet(pos_prev, axis_prev, pos_new, axis_new, tip, limits: SteeringLimits,
+                 moment: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Magnet (position [m], unit axis) within the limits: the axis turned by at most
     ``max_turn_deg``, the translation at most ``max_magnet_step``, and the centre kept within
     [``min_distance``, ``max_distance``] of ``tip`` (radially) as far as the translation limit
-    allows: the translation limit is never exceeded. Returns the limited pose."""
+    allows: the translation limit is never exceeded. With the dipole ``moment`` [A·m²] the lower
+    bound is raised to :func:`field_distance` at ``max_field``, so that |B| at the tip stays at most
+    ``max_field`` (a dipole's field at distance D is largest on its axis). Returns the limited pose."""
     pos_prev, pos_new, tip = (np.asarray(v, float) for v in (pos_prev, pos_new, tip))
     a_prev = np.asarray(axis_prev, float) / np.linalg.norm(axis_prev)
     a_new = np.asarray(axis_new, float) / np.linalg.norm(axis_new)
     axis = _rotate_toward(a_prev, a_new, math.radians(limits.max_turn_deg))
     axis = axis / np.linalg.norm(axis)
 
+    lo = limits.min_distance
+    if moment is not None:
+        lo = min(max(lo, field_distance(moment, limits.max_field)), limits.max_distance)
+
     def in_bounds(p):
         r = p - tip
         d = float(np.linalg.norm(r))
         if d < 1e-12:
             return p
-        return tip + r * (float(np.clip(d, limits.min_distance, limits.max_distance)) / d)
+        return tip + r * (float(np.clip(d, lo, limits.max_distance)) / d)
 
     def clamp(p):
         step = p - pos_prev
@@ -170,4 +184,4 @@ def limit_magnet(pos_prev, axis_prev, pos_new, axis_new, tip, limits: SteeringLi
     return p, axis
 
 
-__all__ = ["SteeringLimits", "limit_field", "limit_magnet"]
+__all__ = ["SteeringLimits", "field_distance", "limit_field", "limit_magnet"]

@@ -11,6 +11,9 @@ One row per increment (:func:`increment_row`), SI units, world frame:
   (:func:`warp_rods.analysis.base_reaction` · n, positive: the clamp pushes the rod in);
 * ``s_tip`` [m], ``tip`` [m], ``heading_error`` [rad], ``mode`` (``"inserting"``/``"retracting"``),
   ``control`` (``"feedforward"``/``"closed loop"``), ``limited``, ``events`` (what happened in it).
+
+A value that was not measured (forces with ``record_forces=False``, the heading error of a
+feedforward command) is None, so the JSON stays strict.
 """
 
 from __future__ import annotations
@@ -57,7 +60,7 @@ def increment_row(nav, cmd, events: list[str], forces: bool = True) -> dict:
         cmax, ctot = wall_forces(ins)
         push = insertion_force(ins)
     else:
-        cmax = ctot = push = math.nan
+        cmax = ctot = push = None
     b = field_at_tip(nav.field, tip) if magnet else (None if cmd is None else np.asarray(cmd.field, float))
     return {
         "step": nav.steps,
@@ -68,9 +71,10 @@ def increment_row(nav, cmd, events: list[str], forces: bool = True) -> dict:
         "contact_max": cmax,
         "contact_total": ctot,
         "insertion_force": push,
-        "s_tip": float(nav.reach.s_tip) if nav.reach is not None else math.nan,
+        "s_tip": float(nav.reach.s_tip) if nav.reach is not None else None,
         "tip": tip.tolist(),
-        "heading_error": float(cmd.heading_error) if cmd is not None else math.nan,
+        "heading_error": (float(cmd.heading_error) if cmd is not None and math.isfinite(cmd.heading_error)
+                          else None),
         "mode": nav.mode,
         "control": cmd.mode if cmd is not None else "manual",
         "limited": bool(cmd.limited) if cmd is not None else False,
@@ -78,11 +82,17 @@ def increment_row(nav, cmd, events: list[str], forces: bool = True) -> dict:
     }
 
 
+#: Row keys → column names with their units (JSON and plots).
+COLUMNS = {"step": "step", "inserted": "insertion_depth_m", "field": "field_T", "magnet_position": "magnet_position_m",
+           "magnet_axis": "magnet_axis", "contact_max": "wall_force_max_N", "contact_total": "wall_force_total_N",
+           "insertion_force": "insertion_force_N", "s_tip": "tip_arc_length_m", "tip": "tip_position_m",
+           "heading_error": "heading_error_rad", "mode": "mode", "control": "control", "limited": "limited",
+           "events": "events"}
+
+
 def history_columns(rows: list[dict]) -> dict:
-    """The rows as columns (lists), for JSON and plots."""
-    if not rows:
-        return {}
-    return {k: [r[k] for r in rows] for k in rows[0]}
+    """The rows as columns (lists) named with their units (:data:`COLUMNS`), for JSON and plots."""
+    return {COLUMNS[k]: [r[k] for r in rows] for k in COLUMNS}
 
 
-__all__ = ["wall_forces", "insertion_force", "field_at_tip", "increment_row", "history_columns"]
+__all__ = ["COLUMNS", "wall_forces", "insertion_force", "field_at_tip", "increment_row", "history_columns"]

@@ -349,7 +349,7 @@ class SteeringController:
         if previous is None:
             return cmd
         pos, axis = limit_magnet(previous.magnet_position, previous.magnet_axis, cmd.magnet_position,
-                                 cmd.magnet_axis, np.asarray(x, float)[-1], lim)
+                                 cmd.magnet_axis, np.asarray(x, float)[-1], lim, MAGNET_MOMENT)
         cmd.limited = bool(np.linalg.norm(pos - cmd.magnet_position) > 1e-12
                            or np.linalg.norm(axis - cmd.magnet_axis) > 1e-12)
         cmd.magnet_position, cmd.magnet_moment = pos, MAGNET_MOMENT * axis
