@@ -12,7 +12,8 @@
   vessel (:mod:`~warp_rods.navigation.reach`: a tip in a neighbouring vessel near the target is
   not there);
 * when the controller reports the tip off the route or stalled, the navigator **retracts** by
-  ``retract_length`` (default max(15 mm, 3·L_tip)), then retries with the controller's next
+  ``retract_length`` (default max(15 mm, 3·L_tip)) plus the slack (insertion beyond the tip's
+  arc length along the route: the buckled body behind a jammed tip), then retries with the controller's next
   setting (:data:`~warp_rods.navigation.steering.RETRY_SCHEDULE`); ``max_retractions`` ends it;
 * a relaxation that fails (after the insertion's own halvings; the state stays at the last
   converged equilibrium) is recorded in :attr:`Navigator.events` and treated like a jammed tip:
@@ -345,10 +346,13 @@ class Navigator:
             self._fail("exhausted", "the guidewire is fully inserted without reaching the target")
 
     def _start_retraction(self, events: list[str]) -> None:
+        # pull back the slack too (the rod pushed in beyond the tip's progress along the route: a
+        # jammed tip's buckled body), so that the tip itself comes back by ``retract_length``
+        slack = max(0.0, self.insertion.inserted - max(self.reach.s_tip, 0.0))
         self.retractions += 1
         self.mode = "retracting"
-        self._retract_left = self.retract_length
-        events.append(self._event("retract", length=self.retract_length))
+        self._retract_left = self.retract_length + slack
+        events.append(self._event("retract", length=self._retract_left, slack=slack))
 
     def _fail(self, outcome: str, reason: str) -> None:
         self.outcome = outcome
