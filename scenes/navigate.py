@@ -22,7 +22,10 @@ starts in a straight introducer sheath behind the inlet and is pushed in by incr
 frictional wall contact (no sample of the rod's surface ever crosses the wall); the controller
 (:mod:`warp_rods.navigation.steering`) sets a uniform field, or places a permanent magnet, every
 increment so that the magnetised tip follows the route, and retracts and retries when the tip
-takes a wrong branch. "Reached": the tip within max(2 mm, the target's wall clearance) of the target.
+takes a wrong branch. "Reached": the tip's arc length along the route within ``--reach-mm`` of the
+target's, with the tip inside the target's vessel (:mod:`warp_rods.navigation.reach`). ``--json``
+adds the per-increment record (control, wall and insertion forces, depth, progress, events);
+``--plot`` also writes ``<name>_history.png`` (those against insertion depth).
 """
 
 from __future__ import annotations
@@ -87,7 +90,41 @@ def build_parser():
     n.add_argument("--max-steps", type=int, default=None, help="cap on increments (default: from the rod length)")
     n.add_argument("--speed-mm-s", type=float, default=10.0, help="insertion speed in the viewer [mm/s]")
     p.add_argument("--seconds", type=float, default=0.0, help="viser: run this long, then exit (0: until Ctrl-C)")
+    add_steering_flags(p)
     return p
+
+
+def add_steering_flags(p) -> None:
+    """Steering limits and the reach criterion (warp_rods.navigation.limits / reach)."""
+    from warp_rods.navigation.limits import SteeringLimits
+
+    d = SteeringLimits()
+    s = p.add_argument_group("steering limits and reach")
+    s.add_argument("--reach-mm", type=float, default=2.0,
+                   help="reached: tip within this arc length along the route of the target [mm], inside its vessel")
+    s.add_argument("--max-field-step-mt", type=float, default=d.max_field_step * 1e3,
+                   help="largest field change per increment [mT]")
+    s.add_argument("--max-turn-deg", type=float, default=d.max_turn_deg,
+                   help="largest field direction (or magnet axis) change per increment [deg]")
+    s.add_argument("--magnet-distance-mm", type=float, nargs=2, metavar=("MIN", "MAX"),
+                   default=(d.min_distance * 1e3, d.max_distance * 1e3), help="magnet centre to tip distance bounds [mm]")
+    s.add_argument("--max-magnet-step-mm", type=float, default=d.max_magnet_step * 1e3,
+                   help="largest magnet translation per increment [mm]")
+    s.add_argument("--open-loop", action="store_true",
+                   help="closed-form elastica commands only (no sensitivity feedback), still rate limited")
+
+
+def steering_limits(args):
+    """The SteeringLimits of the flags (ValueError naming the flag's parameter when out of range)."""
+    from warp_rods.navigation.limits import SteeringLimits
+
+    check_reach = float(args.reach_mm)
+    if not (math.isfinite(check_reach) and check_reach > 0.0):
+        raise ValueError(f"reach_mm must be > 0 (mm), got {args.reach_mm}")
+    return SteeringLimits(max_field=args.max_field_mt * 1e-3, max_field_step=args.max_field_step_mt * 1e-3,
+                          max_turn_deg=args.max_turn_deg, min_distance=args.magnet_distance_mm[0] * 1e-3,
+                          max_distance=args.magnet_distance_mm[1] * 1e-3, max_magnet_step=args.max_magnet_step_mm * 1e-3,
+                          closed_loop=not args.open_loop)
 
 
 def _check_args(args):
@@ -100,6 +137,7 @@ def _check_args(args):
     if not (math.isfinite(args.friction) and args.friction >= 0.0):
         raise ValueError(f"friction must be >= 0 and finite, got {args.friction}")
     check_positive("max_field_mt", args.max_field_mt, "mT")
+    steering_limits(args)  # the steering flags' ranges (SteeringLimits validates them)
     check_positive("speed_mm_s", args.speed_mm_s, "mm/s")
     if not (math.isfinite(args.seconds) and args.seconds >= 0.0):
         raise ValueError(f"seconds must be >= 0, got {args.seconds}")
@@ -182,18 +220,28 @@ def build_navigator(args, case, route):
                          max_edge=max(max_edge, 1e-3))
     return Navigator(spec, case.lumen, case.inlet, route, case.target, source=args.source,
                      increment=args.increment_mm * 1e-3, friction=args.friction, device=args.device,
-                     steering={"max_field": args.max_field_mt * 1e-3})
+                     limits=steering_limits(args), reach_tolerance=args.reach_mm * 1e-3)
 
 
 def summary(nav, res, route, setup_time: float) -> dict:
+    from warp_rods.navigation.record import history_columns
+
     steps = max(res.steps, 1)
     return {
+        "reach": nav.reach.as_dict(),
+        "tip_arc_error_m": res.tip_arc_error,
+        "furthest_arc_length_m": res.furthest_s,
+        "furthest_position_m": res.furthest_position,
+        "failure_reason": None if res.reached else res.message,
+        "limits": nav.limits.as_dict(),
+        "sensitivity_failures": nav.sensitivity_failures,
+        "history": history_columns(nav.history),
         "reached": res.reached,
         "outcome": res.outcome,
         "message": res.message,
         "target": nav.target,
         "target_m": nav.target,
-        "reach_tolerance_m": nav.reach_tolerance,
+        "reach_tolerance_m": nav.reach_tolerance,  # along the route (arc length)
         "tip_position_m": res.tip_position,
         "tip_distance_to_target_m": res.tip_distance_to_target,
         "insertion_length_m": res.insertion_length,
@@ -259,6 +307,52 @@ def plot(path, case, route, res, nav) -> None:
     plt.close(fig)
 
 
+def plot_history(path, hist: dict, res) -> None:
+    """The per-increment record against insertion depth: control, wall forces, insertion force,
+    tip progress along the route; retractions and retries marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    depth = np.asarray(hist["insertion_depth_m"], float) * 1e3
+    fig, axes = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
+    b = np.array([f if f is not None else [np.nan] * 3 for f in hist["field_T"]], float) * 1e3
+    ax = axes[0]
+    for k, name in enumerate("xyz"):
+        ax.plot(depth, b[:, k], lw=0.9, label=f"B{name}")
+    ax.plot(depth, np.linalg.norm(b, axis=1), "k-", lw=1.4, label="|B|")
+    ax.set_ylabel("field at the tip [mT]")
+    if any(p is not None for p in hist["magnet_position_m"]):
+        tip = np.asarray(hist["tip_position_m"], float)
+        mag = np.array([p if p is not None else [np.nan] * 3 for p in hist["magnet_position_m"]], float)
+        ax2 = ax.twinx()
+        ax2.plot(depth, np.linalg.norm(mag - tip, axis=1) * 1e3, "--", color="tab:purple", lw=1.0)
+        ax2.set_ylabel("magnet to tip [mm]", color="tab:purple")
+    ax.legend(loc="upper left", fontsize=7, ncol=4)
+    axes[1].plot(depth, np.asarray(hist["wall_force_max_N"], float) * 1e3, label="largest (one node)")
+    axes[1].plot(depth, np.asarray(hist["wall_force_total_N"], float) * 1e3, label="total (sum of magnitudes)")
+    axes[1].set_ylabel("wall contact force [mN]")
+    axes[1].legend(loc="upper left", fontsize=7)
+    axes[2].plot(depth, np.asarray(hist["insertion_force_N"], float) * 1e3, color="tab:brown")
+    axes[2].set_ylabel("proximal insertion force [mN]")
+    axes[3].plot(depth, np.asarray(hist["tip_arc_length_m"], float) * 1e3, color="tab:green")
+    axes[3].set_ylabel("tip arc length on route [mm]")
+    axes[3].set_xlabel("insertion depth [mm]")
+    for d, ev in zip(depth, hist["events"]):
+        for e in ev:
+            color = {"retract": "tab:red", "retry": "tab:blue"}.get(e, "tab:gray")
+            for a in axes:
+                a.axvline(d, color=color, lw=0.7, alpha=0.6)
+    axes[0].set_title(f"{res.outcome}: {res.steps} increments, {res.retractions} retractions "
+                      "(red: retract, blue: retry, grey: other events)", fontsize=9)
+    for a in axes:
+        a.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     _check_args(args)
@@ -289,6 +383,7 @@ def main(argv=None) -> int:
     path = plot_path(args.plot, "navigate.png")
     if path is not None:
         plot(path, case, route, res, nav)
+        plot_history(path[:-4] + "_history.png", data["history"], res)
     if not args.quiet:
         print_table(["outcome", "tip to target [mm]", "inserted [mm]", "increments", "retractions",
                      "iterations/incr.", "max penetration [m]", "wall time [s]", "increments/s"],
