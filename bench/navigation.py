@@ -3,6 +3,7 @@ in contact, and the robustness table over procedural phantoms the tests never us
 
     python -m bench.navigation                  # all three parts
     python -m bench.navigation --part robustness --seeds 101 102 --quick
+    python -m bench.navigation --part anatomies          # the real-anatomy table (issue 17)
 
 Targets (issue 11): default navigation ≤ 60 s headless; ≥ 30 increments/s with N ≥ 150 in
 contact; ≥ 90 % of 10 phantoms × 2 targets in different branches reached, none with a node outside
@@ -140,6 +141,68 @@ def robustness(seeds=ROBUSTNESS_SEEDS, *, quick: bool = False) -> dict:
             "ok": bool(reached >= 0.9 * len(rows) and outside == 0)}
 
 
+#: The real-anatomy table (issue 17): ``scenes.navigate --case NAME [--target T] --test --viewer null``,
+#: the way a user runs it. Real meshes from ``shared/anatomies`` and generated user-style meshes
+#: (``warp_rods.vessels.samples``); every named target of each case.
+ANATOMY_CASES = (("phantom", None), ("aorta_vmtk", "aorta"), ("carotid_gmsh", "larger_daughter"),
+                 ("carotid_gmsh", "smaller_daughter"), ("capped_phantom", None), ("arch_descending", None),
+                 ("coarse_arch", None))
+
+
+def anatomies(cases=ANATOMY_CASES) -> dict:
+    """One row per (case, target): route length, reached, tip error along the route and in space,
+    retractions, increments/s, wall time, whether any rod sample was ever outside (the run's own
+    float64 wall check) and the failure reason."""
+    from scenes import navigate
+
+    rows = []
+    for name, target in cases:
+        path = os.path.join(RESULTS, "_navigate_case.json")
+        argv = ["--test", "--viewer", "null", "--quiet", "--json", path]
+        argv += [] if name == "phantom" else ["--case", name]
+        argv += [] if target is None else ["--target", target]
+        t0 = time.perf_counter()
+        row = {"case": name, "target": target}
+        try:
+            code = navigate.main(argv)
+            with open(path) as f:
+                d = json.load(f)
+            os.remove(path)
+            row.update(exit_code=code, reached=d["reached"], outcome=d["outcome"], target=d.get("target_name", target),
+                       route_mm=d["route_length_m"] * 1e3, segments=d["segments"], steps=d["steps"],
+                       retractions=d["retractions"], increments_per_s=d["frames_per_second"],
+                       wall_time_s=d["wall_time_s"], setup_time_s=d["setup_time_s"],
+                       tip_distance_mm=d["tip_distance_to_target_m"] * 1e3,
+                       tip_arc_error_mm=None if d.get("tip_arc_error_m") is None else d["tip_arc_error_m"] * 1e3,
+                       furthest_mm=None if d.get("furthest_arc_length_m") is None else d["furthest_arc_length_m"] * 1e3,
+                       max_penetration_m=d["max_penetration_m"], failure_reason=d.get("failure_reason"))
+        except Exception as exc:  # a case that cannot be set up is a row of the table, not a crash of the bench
+            row.update(exit_code=None, reached=False, outcome="error", failure_reason=f"{type(exc).__name__}: {exc}")
+        row["total_time_s"] = time.perf_counter() - t0
+        rows.append(row)
+    print(anatomy_table(rows), flush=True)
+    reached = sum(bool(r["reached"]) for r in rows)
+    outside = sum(1 for r in rows if r.get("max_penetration_m") not in (None, 0.0))
+    return {"rows": rows, "cases": len(rows), "reached": reached, "cases_with_a_sample_outside": outside,
+            "target_increments_per_s": 30.0, "ok": bool(reached == len(rows) and outside == 0)}
+
+
+def anatomy_table(rows) -> str:
+    """The table as printed (and as the README quotes it)."""
+    def f(v, fmt):
+        return "—" if v is None else format(v, fmt)
+
+    out = ["| anatomy | target | route | reached | tip error (arc / space) | retractions | increments/s | wall time |",
+           "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        reached = "yes" if r["reached"] else f"no ({r.get('outcome')}; furthest {f(r.get('furthest_mm'), '.0f')} mm)"
+        out.append(f"| {r['case']} | {r.get('target') or 'default'} | {f(r.get('route_mm'), '.0f')} mm | {reached} | "
+                   f"{f(r.get('tip_arc_error_mm'), '.1f')} / {f(r.get('tip_distance_mm'), '.1f')} mm | "
+                   f"{f(r.get('retractions'), 'd')} | {f(r.get('increments_per_s'), '.1f')} | "
+                   f"{f(r.get('wall_time_s'), '.1f')} s |")
+    return "\n".join(out)
+
+
 def plot(rob: dict, path: str) -> None:
     import matplotlib
 
@@ -163,7 +226,7 @@ def plot(rob: dict, path: str) -> None:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--part", choices=("all", "default", "rate", "robustness"), default="all")
+    p.add_argument("--part", choices=("all", "default", "rate", "robustness", "anatomies"), default="all")
     p.add_argument("--seeds", type=int, nargs="*", default=list(ROBUSTNESS_SEEDS))
     p.add_argument("--quick", action="store_true", help="cap each robustness run at 2x the route length")
     p.add_argument("--out", default=os.path.join(RESULTS, "navigation.json"))
@@ -185,6 +248,8 @@ def main(argv=None) -> int:
         plot(rob, os.path.join(RESULTS, "navigation_robustness.png"))
         print(f"robustness: {rob['reached']}/{rob['cases']} reached ({100 * rob['fraction']:.0f} %), "
               f"{rob['cases_with_a_node_outside']} with a node outside", flush=True)
+    if args.part in ("all", "anatomies"):
+        out["anatomies"] = anatomies()
     out["machine"] = {"cpu_count": os.cpu_count(), "load_average": os.getloadavg()}
     from scenes.common import write_json
 

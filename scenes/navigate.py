@@ -379,6 +379,7 @@ def main(argv=None) -> int:
         nav._t0 = time.perf_counter()
         res = nav.run(args.max_steps, progress=not args.quiet)
     data = summary(nav, res, route, setup_time)
+    data.update(case=case.name, target_name=case.target_name)
     write_json(args.json, data)
     path = plot_path(args.plot, "navigate.png")
     if path is not None:

@@ -130,7 +130,9 @@ def test_direction_of_tiny_or_huge_vector_is_valid(v):
 
 
 def test_stl_not_watertight(tmp_path, no_kernels):
-    """An open tube (planar end loops) is accepted and capped; a non-planar hole or two bodies are refused."""
+    """An open tube (planar end loops) is accepted and capped; a non-planar end loop loads as an outlet
+    flagged ``planar=False`` (a real cerebral mesh has one; refusing it refused the whole mesh), and
+    two bodies are refused, naming the file."""
     import trimesh
 
     from warp_rods.vessels import load_lumen
@@ -145,8 +147,8 @@ def test_stl_not_watertight(tmp_path, no_kernels):
     bent = v.copy()
     bent[16:, 2] += 1.5 * np.sin(2 * t)  # the far loop is a saddle: a hole, not an opening
     trimesh.Trimesh(bent, f, process=False).export(tmp_path / "saddle.stl")
-    with pytest.raises(ValueError, match="saddle.stl.*not planar"):
-        load_lumen(tmp_path / "saddle.stl", units="mm")
+    saddle = load_lumen(tmp_path / "saddle.stl", units="mm")
+    assert sorted(o.planar for o in saddle.openings) == [False, True]
     trimesh.Trimesh(np.vstack([v, v + 9.0]), np.vstack([f, f + 32]), process=False).export(tmp_path / "two.stl")
     with pytest.raises(ValueError, match="two.stl.*2 disjoint bodies"):
         load_lumen(tmp_path / "two.stl", units="mm")

@@ -68,7 +68,7 @@ CASES: dict[str, Case] = {
     # The default sweep at the default N (the failure is at N = 100, not at N = 40).
     "python -m scenes.buckling --plot out/buckling":
         Case([], ("critical_load_eigen", "critical_load_sweep", "analytic_critical_load", "critical_mb_over_g",
-                  "critical_field_mT", "sweep", "post_buckling"), xfail="solver fix on branch solver"),
+                  "critical_field_mT", "sweep", "post_buckling")),
     "python -m scenes.analytic_figures --plot out/analytic":
         Case([], ("critical_load", "critical_mb_over_g_LC20.5", "critical_field_T", "fig9", "fig10")),
     "python -m scenes.cantilever --magnet-position 0.02 0.06 0 --magnet-remanence 1.45 --magnet-size 0.05 0.05 "
