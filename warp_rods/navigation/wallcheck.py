@@ -1,11 +1,11 @@
-"""Fast wall-clearance checks of rod sample points, independent of the contact term's own kernels.
+"""Fast wall-clearance checks of rod sample points, on preallocated arrays.
 
 The navigation checks every increment (and every slid warm start) that the rod's surface stays
-inside the lumen. :meth:`Lumen.query` answers that but allocates and classifies each point by
-winding number (~40 µs per point on this CPU); here one kernel on preallocated arrays finds the
-closest WALL face with the float32 BVH, recomputes the distance to it in float64 from the float64
-vertices (the lumen's closest-point routine), and takes the side from the winding number only
-where asked (``signed=True``). Clearance g = d − r [m], negative when the surface pokes out.
+inside the lumen. This is the package's one clearance routine
+(:func:`warp_rods.vessels._query.wall_clearance`, also behind :meth:`Lumen.query` and the contact
+term): the float64 distance to the nearest WALL face, and, where asked (``signed=True``), the side
+of the capped surface by the pseudo-normal of its closest feature (as :meth:`Lumen.query`: a point
+beyond an opening's cap is outside). Clearance g = d − r [m], negative when the surface pokes out.
 """
 
 from __future__ import annotations
@@ -14,37 +14,29 @@ import numpy as np
 import warp as wp
 
 from .._types import f64, vec3
-from ..vessels._query import closest_point_on_triangle
+from ..vessels._query import WallMesh, wall_clearance
 
 wp.set_module_options({"enable_backward": False})
 
 
 @wp.kernel
 def wall_clearance_kernel(
-    wall: wp.uint64,
-    full: wp.uint64,
-    wall_ids: wp.array(dtype=wp.int32),
-    verts: wp.array(dtype=vec3),
-    faces: wp.array(dtype=wp.int32),
+    wall: WallMesh,
+    full: WallMesh,
     points: wp.array(dtype=vec3),
     radius: f64,
-    max_dist: float,
+    max_dist: f64,
     with_sign: int,
     # outputs
     clearance: wp.array(dtype=f64),
 ):
     i = wp.tid()
     p = points[i]
-    p32 = wp.vec3(float(p[0]), float(p[1]), float(p[2]))
-    d = f64(max_dist)
-    q = wp.mesh_query_point_no_sign(wall, p32, max_dist)
-    if q.result:
-        f = wall_ids[q.face]
-        c = closest_point_on_triangle(p, verts[faces[3 * f]], verts[faces[3 * f + 1]], verts[faces[3 * f + 2]])
-        d = wp.length(p - c)
+    found, d, q, outside, rim, f, region, k0, k1 = wall_clearance(wall, p, max_dist)
     if with_sign != 0:
-        s = wp.mesh_query_point_sign_winding_number(full, p32, max_dist)
-        if s.result and s.sign > 0.0:
+        # the side of the capped surface (as Lumen.query): outside beyond a cap too
+        sf, sd, sq, s_out, s_rim, s_f, s_region, s0, s1 = wall_clearance(full, p, f64(1.0e30))
+        if s_out != 0:
             d = -d
     clearance[i] = d - radius
 
@@ -57,8 +49,7 @@ class WallCheck:
         self.device = device
         self.radius = float(radius)
         c = lumen._warp_cache(device)
-        self._full, self._wall, self._wall_ids = c["full"], c["wall"], c["wall_ids"]
-        self._verts, self._faces = c["points"], c["faces"]
+        self._full, self._wall = c["full_query"], c["wall_query"]
         ext = np.ptp(lumen.vertices, axis=0)
         self._max_dist = float(2.0 * np.linalg.norm(ext) + 1.0)
         self.capacity = int(capacity)
@@ -77,8 +68,8 @@ class WallCheck:
             self._out = wp.zeros(m, dtype=f64, device=self.device)
         self._points.assign(np.vstack([p, np.zeros((self.capacity - m, 3))]) if m < self.capacity else p)
         wp.launch(wall_clearance_kernel, dim=m, device=self.device,
-                  inputs=[self._wall.id, self._full.id, self._wall_ids, self._verts, self._faces, self._points,
-                          f64(self.radius), float(self._max_dist if reach is None else reach), int(signed)],
+                  inputs=[self._wall, self._full, self._points, f64(self.radius),
+                          f64(self._max_dist if reach is None else reach), int(signed)],
                   outputs=[self._out])
         return self._out.numpy()[:m].copy()
 

@@ -79,7 +79,8 @@ from ..validation import check_nonnegative, check_positive
 from .assembly import zero
 from .base import Term
 from .contact_ccd import contact_limit_kernel, contact_path_kernel, signed_clearance_kernel
-from .contact_geometry import build_samples, samples_per_edge
+from ..vessels._query import wall_mesh
+from .contact_geometry import build_samples, max_sample_spacing
 from .contact_kernels import contact_eval_kernel, contact_lag_kernel
 from .friction import SLIP_LENGTH_FRACTION
 
@@ -155,27 +156,29 @@ class ContactTerm(Term):
         wall = np.ascontiguousarray(f[~cap])
         if len(wall) == 0:
             raise ValueError("lumen has no wall faces (all faces are caps)")
-        p32 = wp.array(p64.astype(np.float32), dtype=wp.vec3, device=dev)
-        self._verts = wp.array(p64, dtype=vec3, device=dev)
-        self._faces = wp.array(wall.reshape(-1), dtype=wp.int32, device=dev)
-        self._mesh = wp.Mesh(points=p32, indices=self._faces)
-        rim = np.zeros(len(p64), dtype=np.int32)  # vertices on the boundary loop of an opening
-        if cap.any():
-            rim[np.intersect1d(f[cap].ravel(), wall.ravel())] = 1
-        self._rim = wp.array(rim, dtype=wp.int32, device=dev)
-        self._closed = wp.Mesh(points=p32, indices=wp.array(f.reshape(-1), dtype=wp.int32, device=dev),
-                               support_winding_number=True)
+        # the wall faces with their adjacency (inclusion–exclusion weights, pseudo-normals), host-built once
+        self._wall, self._bvh, self._adjacency = wall_mesh(p64, wall, dev)
         self._extent = float(np.linalg.norm(p64.max(axis=0) - p64.min(axis=0)))
         radius = model.edge_radius_np
         rl = model.rest_length.numpy()
         rc = model.rod_count
         r_rod = np.array([radius[model.edge_slice(k)].max() for k in range(rc)])
-        h_rod = np.array([rl[model.edge_slice(k)].max() for k in range(rc)])
+        spacing = max_sample_spacing(radius, self.wall_radius, self.depth_fraction)
         if self.samples_per_edge is not None:
             per_edge = np.full(rc, self.samples_per_edge)
+            # the swept-sphere guarantee needs neighbouring samples ≤ 2r apart on EVERY edge
+            bad = np.flatnonzero(rl / self.samples_per_edge > 2.0 * radius * (1.0 + 1e-12))
+            if len(bad):
+                j = int(bad[0])
+                raise ValueError(f"samples_per_edge = {self.samples_per_edge} spaces the samples of edge {j} "
+                                 f"{rl[j] / self.samples_per_edge:.6g} m apart, more than 2r = {2 * radius[j]:.6g} m "
+                                 f"(the no-tunnelling check needs overlapping sample spheres): use >= "
+                                 f"{int(np.ceil(rl[j] / (2 * radius[j])))} (or leave it unset for the sampling rule); "
+                                 f"{len(bad)} edge(s) affected")
         else:
-            per_edge = np.array([samples_per_edge(h_rod[k], radius[model.edge_slice(k)].min(), self.wall_radius,
-                                                  self.depth_fraction) for k in range(rc)])
+            per_edge = np.array([int(np.max(np.ceil(rl[model.edge_slice(k)] / spacing[model.edge_slice(k)] - 1e-9)))
+                                 for k in range(rc)])
+            per_edge = np.maximum(per_edge, 1)
         self.per_edge = per_edge
         node, s, w, edge, rod = build_samples(model, per_edge)
         self.sample_count = len(node)
@@ -217,7 +220,7 @@ class ContactTerm(Term):
 
     def _launch_eval(self, model, state, control, grad, band, energy, energy_abs, active, parts, with_grad, hessian):
         wp.launch(contact_eval_kernel, dim=self.sample_count,
-                  inputs=[self._mesh.id, self._verts, self._faces, state.x, self._reference(model, control),
+                  inputs=[self._wall, state.x, self._reference(model, control),
                           self.sample_node, self.sample_s, self.sample_w, self.sample_edge, model.edge_rod,
                           model.edge_radius, model.node_dof, self.rod_dhat, self.rod_kappa, self.rod_eps, self.lam,
                           self.lag_normal, f64(self.friction), active, parts, with_grad, hessian],
@@ -239,7 +242,7 @@ class ContactTerm(Term):
             # the trial formed again after the step was rescaled (a retraction is not the straight
             # path): reject it if any sample's centerline crossed a wall on the way
             wp.launch(contact_path_kernel, dim=self.sample_count,
-                      inputs=[self._mesh.id, self._origin_x, state.x, self.sample_node, self.sample_s,
+                      inputs=[self._wall, self._origin_x, state.x, self.sample_node, self.sample_s,
                               self.sample_edge, model.edge_rod, model.edge_radius, self._safe_move, active],
                       outputs=[energy, energy_abs], device=model.device)
 
@@ -275,7 +278,7 @@ class ContactTerm(Term):
         if self.friction == 0.0:
             return
         wp.launch(contact_lag_kernel, dim=self.sample_count,
-                  inputs=[self._mesh.id, self._verts, self._faces, state.x, self.sample_node, self.sample_s,
+                  inputs=[self._wall, state.x, self.sample_node, self.sample_s,
                           self.sample_w, self.sample_edge, model.edge_rod, model.edge_radius, self.rod_dhat,
                           self.rod_kappa, active], outputs=[self.lam, self.lag_normal], device=model.device)
 
@@ -284,7 +287,7 @@ class ContactTerm(Term):
         self._origin_x = state.x
         self._trial_x = trial.x
         wp.launch(contact_limit_kernel, dim=self.sample_count,
-                  inputs=[self._mesh.id, self._verts, self._faces, state.x, trial.x, self.sample_node, self.sample_s,
+                  inputs=[self._wall, state.x, trial.x, self.sample_node, self.sample_s,
                           self.sample_edge, model.edge_rod, model.edge_radius, self.rod_dhat, self._near(model, state),
                           active],
                   outputs=[limit, self._safe_move], device=model.device)
@@ -300,7 +303,7 @@ class ContactTerm(Term):
         self._jump_limit.fill_(1.0)
         zero(self._near_zero)
         wp.launch(contact_limit_kernel, dim=self.sample_count,
-                  inputs=[self._mesh.id, self._verts, self._faces, before.x, after.x, self.sample_node, self.sample_s,
+                  inputs=[self._wall, before.x, after.x, self.sample_node, self.sample_s,
                           self.sample_edge, model.edge_rod, model.edge_radius, self.rod_dhat, self._near_zero,
                           self._ones], outputs=[self._jump_limit, self._safe_move], device=dev)
         self._trial_x = None  # the path check in energy() belongs to the solver's own trial only
@@ -330,7 +333,7 @@ class ContactTerm(Term):
         distance without r, signed by the capped surface, so the same point is outside (< 0)."""
         self._setup(model)
         wp.launch(signed_clearance_kernel, dim=self.sample_count,
-                  inputs=[self._closed.id, self._mesh.id, self._verts, self._faces, self._rim, state.x, self.sample_node,
+                  inputs=[self._wall, state.x, self.sample_node,
                           self.sample_s, self.sample_edge, model.edge_radius, f64(10.0 * self._extent + 1.0)],
                   outputs=[self._clear], device=model.device)
         return self._clear.numpy().copy()
@@ -385,7 +388,7 @@ class ContactTerm(Term):
         e2 = wp.zeros(model.rod_count, dtype=f64, device=dev)
         if self.friction > 0.0:
             wp.launch(contact_lag_kernel, dim=self.sample_count,
-                      inputs=[self._mesh.id, self._verts, self._faces, state.x, self.sample_node, self.sample_s,
+                      inputs=[self._wall, state.x, self.sample_node, self.sample_s,
                               self.sample_w, self.sample_edge, model.edge_rod, model.edge_radius, self.rod_dhat,
                               self.rod_kappa, self._ones], outputs=[self.lam, self.lag_normal], device=dev)
         nd = model.node_dof.numpy()

@@ -1,10 +1,7 @@
-"""Wall geometry for the contact term: float32 BVH queries re-evaluated on float64 triangles,
-the clamped log barrier, and the sample points of a rod.
-
-The float32 ``wp.Mesh`` only *finds* the closest wall face (or the first face a ray hits);
-distances, normals and closest points are recomputed in float64 on that face's float64
-vertices (point–triangle closest point, Ericson, Real-Time Collision Detection, 5.1.5), so the
-clearance is accurate to float64 round-off of the coordinates, not float32's 1e-7 relative.
+"""Swept-sphere geometry of the contact term's continuous collision check and the sample points
+of a rod (the sampling rule). The float32 ``wp.Mesh`` only *finds* candidate faces; every time of
+impact is a float64 root against the float64 triangle (:func:`first_wall_contact`). Clearances and
+the barrier are in :mod:`warp_rods.vessels._query` and :mod:`warp_rods.terms.contact_barrier`.
 """
 
 from __future__ import annotations
@@ -12,161 +9,10 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from .._types import f64, mat33, vec3
+from .._types import f64, vec3
+from ..vessels._query import WallMesh, float32_radius
 
 wp.set_module_options({"enable_backward": False})
-
-#: Closest-point region codes.
-REGION_FACE = wp.constant(0)
-REGION_EDGE = wp.constant(1)
-REGION_VERTEX = wp.constant(2)
-
-
-@wp.func
-def closest_point_triangle(p: vec3, a: vec3, b: vec3, c: vec3):
-    """Closest point of triangle (a, b, c) to p, its region (face, edge or vertex) and the local
-    indices (0–2) of the feature's two end vertices (a vertex: twice; the face: −1, −1)."""
-    ab = b - a
-    ac = c - a
-    ap = p - a
-    d1 = wp.dot(ab, ap)
-    d2 = wp.dot(ac, ap)
-    if d1 <= f64(0.0) and d2 <= f64(0.0):
-        return a, REGION_VERTEX, 0, 0
-    bp = p - b
-    d3 = wp.dot(ab, bp)
-    d4 = wp.dot(ac, bp)
-    if d3 >= f64(0.0) and d4 <= d3:
-        return b, REGION_VERTEX, 1, 1
-    vc = d1 * d4 - d3 * d2
-    if vc <= f64(0.0) and d1 >= f64(0.0) and d3 <= f64(0.0):
-        return a + ab * (d1 / (d1 - d3)), REGION_EDGE, 0, 1
-    cp = p - c
-    d5 = wp.dot(ab, cp)
-    d6 = wp.dot(ac, cp)
-    if d6 >= f64(0.0) and d5 <= d6:
-        return c, REGION_VERTEX, 2, 2
-    vb = d5 * d2 - d1 * d6
-    if vb <= f64(0.0) and d2 >= f64(0.0) and d6 <= f64(0.0):
-        return a + ac * (d2 / (d2 - d6)), REGION_EDGE, 0, 2
-    va = d3 * d6 - d5 * d4
-    if va <= f64(0.0) and (d4 - d3) >= f64(0.0) and (d5 - d6) >= f64(0.0):
-        return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6))), REGION_EDGE, 1, 2
-    den = f64(1.0) / (va + vb + vc)
-    return a + ab * (vb * den) + ac * (vc * den), REGION_FACE, -1, -1
-
-
-@wp.func
-def float32_radius(p: vec3, radius: f64):
-    """A float32 query radius around p that surely contains every face within ``radius`` [m] in
-    float64: padded for the rounding of p and the vertices to float32 (half an ulp per coordinate
-    each, one ulp ≤ 2⁻²³·|p|: 4·2⁻²³·|p| covers both and the BVH's own float32 arithmetic), which
-    dominates for meshes far from the origin (CT scanner coordinates, |p| ≈ 1 m: 0.5 µm), plus a
-    relative 1e-4 and 1 nm."""
-    pn = float(wp.length(p))
-    return float(radius) * 1.0001 + 1.0e-9 + 4.0 * 1.1920929e-7 * pn
-
-
-@wp.func
-def wall_distance(mesh: wp.uint64, verts: wp.array(dtype=vec3), faces: wp.array(dtype=wp.int32), p: vec3,
-                  max_d: f64):
-    """Distance from p to the nearest wall face within ``max_d`` [m].
-
-    Returns (found, d, n, region, outside, face, k0, k1): n the unit vector from the closest wall
-    point to p, ``outside`` 1 when p lies on the outer side of the closest face's plane in its face
-    region (a certain sign; in edge/vertex regions the sign is not decided here: 0), ``face`` the
-    wall face and (k0, k1) its closest feature (see :func:`closest_point_triangle`).
-    """
-    face = int(0)
-    u = float(0.0)
-    v = float(0.0)
-    pf = wp.vec3(float(p[0]), float(p[1]), float(p[2]))
-    # float32 search radius padded for the float32 rounding of p and the vertices
-    md = float32_radius(p, max_d)
-    if not wp.mesh_query_point_no_sign(mesh, pf, md, face, u, v):
-        return int(0), max_d, vec3(), int(0), int(0), int(-1), int(-1), int(-1)
-    a = verts[faces[3 * face]]
-    b = verts[faces[3 * face + 1]]
-    c = verts[faces[3 * face + 2]]
-    q, region, k0, k1 = closest_point_triangle(p, a, b, c)
-    dv = p - q
-    d = wp.length(dv)
-    n = vec3()
-    if d > f64(0.0):
-        n = dv / d
-    outside = int(0)
-    if region == REGION_FACE and wp.dot(dv, wp.cross(b - a, c - a)) > f64(0.0):
-        outside = 1
-    return int(1), d, n, region, outside, face, k0, k1
-
-
-@wp.func
-def barrier(g: f64, gh: f64, kappa: f64):
-    """IPC clamped log barrier b(g) = −κ (g − ĝ)² ln(g/ĝ) on 0 < g < ĝ (0 beyond), with b' and b''.
-
-    b, b' and b'' all vanish at g = ĝ (b''' = −6κ/ĝ does not): C² at the activation distance.
-    b'' > 0 on (0, ĝ), b' < 0: a convex, repulsive potential that diverges as g → 0⁺."""
-    if g >= gh:
-        return f64(0.0), f64(0.0), f64(0.0)
-    lg = wp.log(g / gh)
-    dg = g - gh
-    b = -kappa * dg * dg * lg
-    b1 = -kappa * (f64(2.0) * dg * lg + dg * dg / g)
-    b2 = -kappa * (f64(2.0) * lg + f64(4.0) * dg / g - dg * dg / (g * g))
-    return b, b1, b2
-
-
-@wp.func
-def wall_barrier(mesh: wp.uint64, verts: wp.array(dtype=vec3), faces: wp.array(dtype=wp.int32), p: vec3, r: f64,
-                 gh: f64, kappa: f64):
-    """Barrier of one sample summed over every wall face within r + ĝ (IPC's point–triangle pairs).
-
-    Returns (invalid, b, ∂b/∂p, ∂²b/∂p² (PSD part), λ = −Σ b', Σ −b' n, distance to the nearest
-    face found, capped at r + ĝ): ``invalid`` 1 when the
-    surface touches or crosses a face (g ≤ 0) or p lies beyond the plane of its nearest face.
-    A sum over faces rather than the nearest face only: the nearest-face distance has a gradient
-    jump on the bisector of every concave crease (a rod lying in the groove between two faces of a
-    polygonal tube), which Newton cannot converge on; each pair's distance is C¹, so the sum is.
-    """
-    reach = r + gh
-    pad = float32_radius(p, reach)
-    pf = wp.vec3(float(p[0]), float(p[1]), float(p[2]))
-    # float32 sphere query (exact sphere–box broad phase, closest-point narrow phase), padded for
-    # float32 rounding (float32_radius); a face it misses at the rim has g ≈ ĝ, where b, b', b'' vanish
-    query = wp.mesh_query_sphere(mesh, pf, pad)
-    f = int(0)
-    en = f64(0.0)
-    g = vec3()
-    h = mat33()
-    lam = f64(0.0)
-    nsum = vec3()
-    invalid = int(0)
-    dmin = reach
-    while wp.mesh_query_next(query, f):
-        a = verts[faces[3 * f]]
-        b = verts[faces[3 * f + 1]]
-        c = verts[faces[3 * f + 2]]
-        q, region, k0, k1 = closest_point_triangle(p, a, b, c)
-        dv = p - q
-        d = wp.length(dv)
-        if d < dmin:
-            dmin = d
-            invalid = int(0)
-            if region == REGION_FACE and wp.dot(dv, wp.cross(b - a, c - a)) > f64(0.0):
-                invalid = 1  # beyond the nearest face's plane: outside the lumen
-        if d < reach:
-            gap = d - r
-            if gap <= f64(0.0):
-                return int(1), f64(0.0), vec3(), mat33(), f64(0.0), vec3(), d
-            n = dv / d
-            bb, b1, b2 = barrier(gap, gh, kappa)
-            en = en + bb
-            g = g + n * b1
-            h = h + wp.outer(n, n) * b2
-            lam = lam - b1
-            nsum = nsum - n * b1
-    return invalid, en, g, h, lam, nsum, dmin
-
 
 @wp.func
 def sphere_ray_entry(w: vec3, v: vec3, r: f64):
@@ -238,6 +84,27 @@ def swept_sphere_toi(p0: vec3, v: vec3, r: f64, a: vec3, b: vec3, c: vec3):
 
 
 @wp.func
+def first_wall_contact(w: WallMesh, p0: vec3, dv: vec3, r: f64):
+    """First time t ∈ [0, 1] at which a sphere of radius r moving along p0 + t·dv touches any face
+    of ``w`` (2 if none): the one collision-check loop of the term (r = the rod radius for the
+    step limit, r = 0 for the centerline's crossing check). Candidates are the faces whose float32
+    box meets the path's box padded by r (and by float32 rounding); roots are float64."""
+    p1 = p0 + dv
+    pad = wp.max(float32_radius(p0, r), float32_radius(p1, r))
+    lo = wp.vec3(float(wp.min(p0[0], p1[0])) - pad, float(wp.min(p0[1], p1[1])) - pad,
+                 float(wp.min(p0[2], p1[2])) - pad)
+    hi = wp.vec3(float(wp.max(p0[0], p1[0])) + pad, float(wp.max(p0[1], p1[1])) + pad,
+                 float(wp.max(p0[2], p1[2])) + pad)
+    query = wp.mesh_query_aabb(w.mesh, lo, hi)
+    f = int(0)
+    toi = f64(2.0)
+    while wp.mesh_query_next(query, f):
+        toi = wp.min(toi, swept_sphere_toi(p0, dv, r, w.verts[w.faces[3 * f]], w.verts[w.faces[3 * f + 1]],
+                                           w.verts[w.faces[3 * f + 2]]))
+    return toi
+
+
+@wp.func
 def sample_point(x: wp.array(dtype=vec3), a: int, s: f64):
     """Point at fraction s of the edge from node a to node a+1 (s = 0: the node itself)."""
     if s == f64(0.0):
@@ -245,15 +112,22 @@ def sample_point(x: wp.array(dtype=vec3), a: int, s: f64):
     return x[a] * (f64(1.0) - s) + x[a + 1] * s
 
 
-def samples_per_edge(edge_length: float, radius: float, wall_radius: float, depth_fraction: float) -> int:
-    """Samples per edge so that a chord between neighbouring samples dips at most
-    ``depth_fraction·radius`` into a convex wall of curvature radius ``wall_radius``.
+def max_sample_spacing(radius, wall_radius: float, depth_fraction: float):
+    """Largest admissible distance [m] between neighbouring samples on an edge of radius r:
+    min(√(8 R_min δ), 2r), δ = depth_fraction·r. The first bound is the sagitta rule (a chord
+    between two samples clear of a convex wall of radius ≥ R_min dips into it by ≤ Δ²/(8R_min) ≤ δ);
+    the second is what the swept-sphere collision check needs: neighbouring spheres of radius r
+    overlap, so no wall can pass between two samples without touching one of them."""
+    r = np.asarray(radius, dtype=np.float64)
+    return np.minimum(np.sqrt(8.0 * wall_radius * depth_fraction * r), 2.0 * r)
 
-    Two points on (or outside) a convex wall of radius R a distance Δ apart: the chord between
-    them lies at most Δ²/(8R) (the sagitta) inside the wall, so Δ ≤ √(8 R δ) bounds the depth by δ.
-    """
-    spacing = float(np.sqrt(8.0 * wall_radius * depth_fraction * radius))
-    return max(1, int(np.ceil(edge_length / spacing - 1e-9)))
+
+def samples_per_edge(edge_length, radius, wall_radius: float, depth_fraction: float):
+    """Samples per edge (per edge when given arrays) so that neighbouring samples are at most
+    :func:`max_sample_spacing` apart."""
+    spacing = max_sample_spacing(radius, wall_radius, depth_fraction)
+    s = np.maximum(1, np.ceil(np.asarray(edge_length, dtype=np.float64) / spacing - 1e-9)).astype(int)
+    return int(s) if s.ndim == 0 else s
 
 
 def build_samples(model, per_edge: np.ndarray):

@@ -7,8 +7,10 @@ import warp as wp
 
 from .._types import f64, mat33, vec3
 from .assembly import add_band
+from ..vessels._query import WallMesh
+from .contact_barrier import wall_barrier
 from .contact_ccd import INF
-from .contact_geometry import sample_point, wall_barrier
+from .contact_geometry import sample_point
 from .friction import friction_potential
 
 wp.set_module_options({"enable_backward": False})
@@ -39,9 +41,7 @@ def add_sample(grad: wp.array(dtype=f64), band: wp.array2d(dtype=f64), da: int, 
 
 @wp.kernel
 def contact_eval_kernel(
-    mesh: wp.uint64,
-    verts: wp.array(dtype=vec3),
-    faces: wp.array(dtype=wp.int32),
+    w: WallMesh,
     x: wp.array(dtype=vec3),
     x_ref: wp.array(dtype=vec3),
     sample_node: wp.array(dtype=wp.int32),
@@ -86,7 +86,7 @@ def contact_eval_kernel(
     g = vec3()
     h = mat33()
     if parts % 2 == 1:
-        invalid, b, gb, hb, lsum, nsum, dmin = wall_barrier(mesh, verts, faces, p, r, gh, rod_kappa[rod])
+        invalid, b, gb, hb, dmin = wall_barrier(w, p, r, gh, rod_kappa[rod])
         if with_grad != 0:
             near_clear[i] = dmin - r
             if invalid != 0:
@@ -114,9 +114,7 @@ def contact_eval_kernel(
 
 @wp.kernel
 def contact_lag_kernel(
-    mesh: wp.uint64,
-    verts: wp.array(dtype=vec3),
-    faces: wp.array(dtype=wp.int32),
+    w: WallMesh,
     x: wp.array(dtype=vec3),
     sample_node: wp.array(dtype=wp.int32),
     sample_s: wp.array(dtype=f64),
@@ -131,7 +129,7 @@ def contact_lag_kernel(
     lam: wp.array(dtype=f64),
     lag_normal: wp.array(dtype=vec3),
 ):
-    """Normal force λ = −w b'(g) [N] and unit normal of every sample at x (friction's lagged data)."""
+    """Normal force λ = w |∂B/∂p| [N] and unit normal of every sample at x (friction's lagged data)."""
     i = wp.tid()
     e = sample_edge[i]
     rod = edge_rod[e]
@@ -141,8 +139,10 @@ def contact_lag_kernel(
     r = edge_radius[e]
     gh = rod_dhat[rod]
     lam[i] = f64(0.0)
-    invalid, b, gb, hb, lsum, nsum, dmin = wall_barrier(mesh, verts, faces, p, r, gh, rod_kappa[rod])
-    if invalid != 0 or lsum <= f64(0.0):
+    invalid, b, gb, hb, dmin = wall_barrier(w, p, r, gh, rod_kappa[rod])
+    force = wp.length(gb)
+    if invalid != 0 or force <= f64(0.0):
         return
-    lam[i] = sample_w[i] * lsum
-    lag_normal[i] = wp.normalize(nsum)
+    # the barrier's force −∂B/∂p: its size is the normal force per length, its direction the normal
+    lam[i] = sample_w[i] * force
+    lag_normal[i] = -gb / force

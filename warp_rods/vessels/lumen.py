@@ -15,7 +15,7 @@ import numpy as np
 import warp as wp
 
 from .._types import vec3
-from ._query import lumen_query_kernel
+from ._query import lumen_query_kernel, wall_mesh
 from .repair import PLANARITY_TOL, Opening, repair, signed_volume
 
 UNITS = {"mm": 1e-3, "m": 1.0}
@@ -145,14 +145,13 @@ class Lumen:
             else:
                 wall_idx = wp.array(self.faces[wall_ids].reshape(-1), dtype=wp.int32, device=dev)
                 wall = wp.Mesh(points=pts32, indices=wall_idx)
-            # vertex → incident wall faces (CSR), for the float64 re-decision of near-ties
-            wf = self.faces[wall_ids].reshape(-1)
-            order = np.argsort(wf, kind="stable")
-            offsets = np.zeros(len(self.vertices) + 1, dtype=np.int32)
-            np.cumsum(np.bincount(wf, minlength=len(self.vertices)), out=offsets[1:])
+            # float64 clearance structures (adjacency, pseudo-normals) of the wall and of the capped surface
+            wall_s, wall_bvh, _ = wall_mesh(self.vertices, self.faces[wall_ids], dev)
+            full_s, full_bvh, _ = (wall_s, wall_bvh, None) if wall is full else wall_mesh(self.vertices, self.faces, dev)
             self._warp[key] = {
-                "vf_offsets": wp.array(offsets, dtype=wp.int32, device=dev),
-                "vf_faces": wp.array(wall_ids[order // 3], dtype=wp.int32, device=dev),
+                "wall_query": wall_s,
+                "full_query": full_s,
+                "_bvh": (wall_bvh, full_bvh),
                 "full": full,
                 "wall": wall,
                 "wall_ids": wp.array(wall_ids, dtype=wp.int32, device=dev),
@@ -197,8 +196,7 @@ class Lumen:
         face = wp.empty(m, dtype=wp.int32, device=dev)
         if m:
             wp.launch(lumen_query_kernel, dim=m, device=dev,
-                      inputs=[c["full"].id, c["wall"].id, c["wall_ids"], c["is_cap"], c["points"], c["faces"],
-                              c["vf_offsets"], c["vf_faces"], pts],
+                      inputs=[c["full_query"], c["wall_query"], c["wall_ids"], pts],
                       outputs=[clearance, inside, closest, normal, face])
         return LumenQuery(clearance=clearance.numpy(), inside=inside.numpy().astype(bool), closest=closest.numpy(),
                           normal=normal.numpy(), face=face.numpy())
