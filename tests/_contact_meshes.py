@@ -92,3 +92,22 @@ def _outward(lumen: MeshLumen) -> MeshLumen:
     if lumen.volume() < 0.0:
         lumen.faces = lumen.faces[:, ::-1].copy()
     return lumen
+
+
+def floor(x0, x1, y0, y1, nx, ny, z=0.0) -> MeshLumen:
+    """An open flat floor z = ``z`` over [x0, x1] × [y0, y1] [m] in nx × ny cells, each split into
+    two triangles along alternating diagonals (interior vertex valences 4 and 8), normals −z: the
+    lumen is the half-space above it (no caps; its rim is an open boundary)."""
+    xs, ys = np.linspace(x0, x1, nx + 1), np.linspace(y0, y1, ny + 1)
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    v = np.column_stack([gx.ravel(), gy.ravel(), np.full(gx.size, z)])
+    faces = []
+    for i in range(nx):
+        for j in range(ny):
+            a, b = i * (ny + 1) + j, i * (ny + 1) + j + 1
+            c, d = a + ny + 1, b + ny + 1
+            if (i + j) % 2 == 0:
+                faces += [[a, d, c], [a, b, d]]  # diagonal a–d, clockwise seen from above: normal −z
+            else:
+                faces += [[a, b, c], [b, d, c]]  # diagonal b–c
+    return MeshLumen(v, np.array(faces))

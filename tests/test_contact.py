@@ -96,7 +96,7 @@ def test_barrier_friction_derivatives_match_finite_differences():
     model = rod_model(n, clamped=False)
     # the floor's two triangles meet on a diagonal > 3 mm from the rod: all samples in face regions
     lumen = box([-0.005, -0.003, -0.002], [0.03, 0.04, 0.004])
-    term = ContactTerm(lumen, friction=0.3, samples_per_edge=2)
+    term = ContactTerm(lumen, friction=0.3, samples_per_edge=6)  # 0.68 mm apart: ≤ 2r
     state = model.state()
     control = model.control()
     rng = np.random.default_rng(1)
@@ -128,7 +128,7 @@ def test_hessian_at_a_convex_edge_drops_only_a_negative_semidefinite_curvature_t
     frame = np.column_stack([[0, 0, 1.0], [1.0, 0, 0], [0, 1.0, 0]])
     model = rod_model(n, clamped=False, rest_positions=pos, base_frame=frame)
     lumen = box([-0.01, -0.02, -0.01], [0.01, 0.02, 0.01], holes=[([-0.005, -0.015, -0.005], [0.0, 0.015, 0.0])])
-    term = ContactTerm(lumen, samples_per_edge=1)
+    term = ContactTerm(lumen, samples_per_edge=8)  # 0.77 mm apart: ≤ 2r
     state, control = model.state(), model.control()
     dofs = position_dofs(model)
     g, gfd, h, hfd = fd_check(model, term, state, control, dofs)

@@ -98,14 +98,16 @@ def test_path_check_of_a_sample_that_does_not_move():
     from warp_rods._types import f64, vec3
     from warp_rods.terms.contact_ccd import contact_path_kernel
 
+    from warp_rods.vessels._query import wall_mesh
+
     lumen = box([-0.01, -0.01, 0.0], [0.01, 0.01, 0.01])
-    mesh = lumen.warp_mesh("cpu")
+    mesh, bvh, _ = wall_mesh(lumen.vertices, lumen.faces, "cpu")
     x = wp.array(np.array([[0.0, 0.0, 1e-6], [1e-3, 0.0, 2e-6]]), dtype=vec3, device="cpu")
     ints = lambda v: wp.array(np.array(v, dtype=np.int32), dtype=wp.int32, device="cpu")  # noqa: E731
     energy = wp.zeros(1, dtype=f64, device="cpu")
     energy_abs = wp.zeros(1, dtype=f64, device="cpu")
     wp.launch(contact_path_kernel, dim=2, device="cpu",
-              inputs=[mesh.id, x, x, ints([0, 1]), wp.zeros(2, dtype=f64, device="cpu"), ints([0, 0]), ints([0]),
+              inputs=[mesh, x, x, ints([0, 1]), wp.zeros(2, dtype=f64, device="cpu"), ints([0, 0]), ints([0]),
                       wp.full(1, 0.0, dtype=f64, device="cpu"), wp.zeros(2, dtype=f64, device="cpu"), ints([1])],
               outputs=[energy, energy_abs])
     assert energy.numpy()[0] == 0.0 and energy_abs.numpy()[0] == 0.0
@@ -119,8 +121,8 @@ def two_channels():
 
 def test_prescribed_node_jumping_across_a_wall_is_an_error():
     """A clamped rod in one channel whose tip node is prescribed in the other channel: the carry is
-    skipped (it crosses the septum) and the prescribed tip still jumps across it. One sample per
-    edge (nodes only), so the end state itself passes the clearance check. Before the fix the
+    skipped (it crosses the septum) and the prescribed tip still jumps across it. Two samples per
+    edge (0.5 mm apart: the swept-sphere check needs ≤ 2r). Before the fix the
     first energy saw the carry's path check (the ``_trial_x`` identity) and the relax ended
     DIVERGED at iteration 0 without a word; now a ValueError names the rod, the node and its
     clearance."""
@@ -129,7 +131,7 @@ def test_prescribed_node_jumping_across_a_wall_is_an_error():
               base_position=(0.0, -0.00175, 0.0), base_frame=FRAME, clamped=True)
     model = b.finalize("cpu")
     control = model.control()
-    term = ContactTerm(two_channels(), samples_per_edge=1)
+    term = ContactTerm(two_channels(), samples_per_edge=2)
     state = model.state()
     x = state.x.numpy()
     assert np.all(term.sample_clearance(model, state) > 0.0), "the rod must start inside channel A"
@@ -147,7 +149,7 @@ def test_float32_search_finds_faces_far_from_the_origin():
     must be found, and its float64 distance returned (to 1e-15 m: float64 round-off at 1.5 m is
     2e-16·1.5). Before the fix the margin was 1e-4·max_d + 1e-9 = 4.5e-8 m < 1.2e-7 m: not found."""
     from warp_rods._types import f64, vec3
-    from warp_rods.terms.contact_geometry import wall_distance
+    from warp_rods.vessels._query import WallMesh, wall_clearance, wall_mesh
 
     u = 2.0**-23
     k = round(0.44e-3 / u)
@@ -155,19 +157,16 @@ def test_float32_search_finds_faces_far_from_the_origin():
     d = z_p - z_w
     assert np.float32(z_p) - np.float32(z_w) > d + 1.1e-7  # the float32 picture is as intended
     verts = np.array([[1.4, 1.4, z_w], [1.7, 1.4, z_w], [1.4, 1.7, z_w]])
-    faces = wp.array(np.array([0, 1, 2], dtype=np.int32), dtype=wp.int32, device="cpu")
-    mesh = wp.Mesh(points=wp.array(verts.astype(np.float32), dtype=wp.vec3, device="cpu"), indices=faces)
+    w, bvh, _ = wall_mesh(verts, np.array([[0, 1, 2]]), "cpu")
     out = wp.zeros(2, dtype=f64, device="cpu")
 
     @wp.kernel
-    def query(mesh: wp.uint64, v: wp.array(dtype=vec3), f: wp.array(dtype=wp.int32), p: vec3, max_d: f64,
-              out: wp.array(dtype=f64)):
-        found, dist, n, region, outside, face, k0, k1 = wall_distance(mesh, v, f, p, max_d)
+    def query(w: WallMesh, p: vec3, max_d: f64, out: wp.array(dtype=f64)):
+        found, dist, q, outside, rim, face, region, k0, k1 = wall_clearance(w, p, max_d)
         out[0] = f64(found)
         out[1] = dist
 
-    wp.launch(query, dim=1, device="cpu", inputs=[mesh.id, wp.array(verts, dtype=vec3, device="cpu"), faces,
-                                                  vec3(1.45, 1.45, z_p), f64(d + 1e-12), out])
+    wp.launch(query, dim=1, device="cpu", inputs=[w, vec3(1.45, 1.45, z_p), f64(d + 1e-12), out])
     found, dist = out.numpy()
     assert found == 1.0
     np.testing.assert_allclose(dist, d, rtol=0, atol=1e-15)

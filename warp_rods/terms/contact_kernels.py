@@ -41,7 +41,7 @@ def add_sample(grad: wp.array(dtype=f64), band: wp.array2d(dtype=f64), da: int, 
 
 @wp.kernel
 def contact_eval_kernel(
-    w: WallMesh,
+    wall: WallMesh,
     x: wp.array(dtype=vec3),
     x_ref: wp.array(dtype=vec3),
     sample_node: wp.array(dtype=wp.int32),
@@ -86,7 +86,7 @@ def contact_eval_kernel(
     g = vec3()
     h = mat33()
     if parts % 2 == 1:
-        invalid, b, gb, hb, dmin = wall_barrier(w, p, r, gh, rod_kappa[rod])
+        invalid, b, gb, hb, dmin = wall_barrier(wall, p, r, gh, rod_kappa[rod])
         if with_grad != 0:
             near_clear[i] = dmin - r
             if invalid != 0:
@@ -114,7 +114,7 @@ def contact_eval_kernel(
 
 @wp.kernel
 def contact_lag_kernel(
-    w: WallMesh,
+    wall: WallMesh,
     x: wp.array(dtype=vec3),
     sample_node: wp.array(dtype=wp.int32),
     sample_s: wp.array(dtype=f64),
@@ -139,7 +139,7 @@ def contact_lag_kernel(
     r = edge_radius[e]
     gh = rod_dhat[rod]
     lam[i] = f64(0.0)
-    invalid, b, gb, hb, dmin = wall_barrier(w, p, r, gh, rod_kappa[rod])
+    invalid, b, gb, hb, dmin = wall_barrier(wall, p, r, gh, rod_kappa[rod])
     force = wp.length(gb)
     if invalid != 0 or force <= f64(0.0):
         return
