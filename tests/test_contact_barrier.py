@@ -134,9 +134,13 @@ def test_tube_normal_force_does_not_depend_on_its_refinement():
         assert not bad.any()
         radial = p * np.array([0.0, 1.0, 1.0])
         radial /= np.linalg.norm(radial, axis=1, keepdims=True)
-        fn = np.einsum("ij,ij->i", g, radial) / -b1  # the wall pushes the sample towards the axis
+        assert np.all(np.einsum("ij,ij->i", g, radial) > 0.0)  # the wall pushes the sample towards the axis
+        fn = np.linalg.norm(g, axis=1) / -b1
         excess.append(fn.mean() - 1.0)
-        assert fn.min() > 1.0 - 1e-3  # never less than the distance's own barrier force
+        # the energy is never below the distance's own barrier (the crease terms b(d₁) − b(d_e) ≥ 0),
+        # the force magnitude at most 1e-4 below it (where the crease terms' gradients tilt it)
+        assert e.min() >= b_closed(gap)[0] * (1.0 - 1e-12)
+        assert fn.min() > 1.0 - 1e-3
     print("mean normal-force excess over b'(g) at 32/64/128/256 sides:", np.round(excess, 5))
     assert abs((1 + excess[0]) / (1 + excess[-1]) - 1.0) <= 0.02
     assert abs(excess[-1]) <= 1e-3
@@ -229,21 +233,23 @@ def test_gradient_and_projected_hessian_against_finite_differences():
     t = tube(2e-3, -0.01, 0.01, sections=32, rings=32)
     tw, tb, _ = wall_mesh(t.vertices, t.faces[~t.cap_faces], "cpu")
     m = trimesh.creation.icosphere(subdivisions=2, radius=2e-3)
-    sw, sb, _ = wall_mesh(np.asarray(m.vertices), np.asarray(m.faces), "cpu")
+    sv = np.asarray(m.vertices)
+    sw, sb, _ = wall_mesh(sv, np.asarray(m.faces)[:, ::-1], "cpu")  # an obstacle: normals into the sphere
     rng = np.random.default_rng(11)
     d = R_ROD + 0.5 * DHAT
     a = 2 * np.pi / 32 * rng.uniform(0.85, 1.15, 6)  # around the crease at the vertex angle 2π/32
     rho = 2e-3 * np.cos(np.pi / 32) - d
     pts_tube = np.column_stack([rng.uniform(-1e-3, 1e-3, 6), rho * np.cos(a), rho * np.sin(a)])
-    dirs = np.asarray(m.vertices)[rng.integers(0, len(m.vertices), 6)] / 2e-3 + 0.05 * rng.normal(size=(6, 3))
-    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
-    pts_sphere = dirs * (2e-3 + d)
+    # 3 points off vertices, 3 off edge midpoints, at distance ≈ d from the feature (10 µm jitter)
+    feat = np.vstack([sv[rng.integers(0, len(sv), 3)], sv[m.edges_unique[rng.integers(0, len(m.edges_unique), 3)]].mean(axis=1)])
+    out = feat / np.linalg.norm(feat, axis=1, keepdims=True)
+    pts_sphere = feat + d * out + 1e-5 * rng.normal(size=(6, 3))
     checked_negative = 0
     for w, pts in ((tw, pts_tube), (sw, pts_sphere)):
-        e, g, h, _ = evaluate(w, pts)
+        e, g, h, bad = evaluate(w, pts)
         for k, q in enumerate(pts):
             gfd, hfd = _fd(w, q, R_ROD)
-            assert np.linalg.norm(g[k]) > 0.0
+            assert np.linalg.norm(g[k]) > 0.0 and bad[k] == 0
             np.testing.assert_allclose(g[k], gfd, rtol=0, atol=1e-6 * np.linalg.norm(g[k]))
             np.testing.assert_allclose(h[k], _psd(hfd), rtol=0, atol=1e-5 * np.max(np.abs(hfd)))
             checked_negative += int(np.min(np.linalg.eigvalsh(hfd)) < -1e-3 * np.max(np.abs(hfd)))
