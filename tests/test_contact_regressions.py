@@ -72,8 +72,9 @@ def accept(a, e1, mu0=1e-2):
     wp.launch(accept_kernel, dim=1, device="cpu",
               inputs=[arr(int(MODE_STEP), wp.int32), arr(1.0), arr(1.0), arr(e1), arr(-1.0), arr(1.0),
                       arr(0, wp.int32), arr(a), f64(1e16), f64(1e-12), arr(1.0), f64(INDEFINITE_RESIDUAL),
-                      f64(MU_SHRINK)],
-              outputs=[arr(1.0), mu, nu, arr(1.0), acc, st, arr(0, wp.int32), arr(0, wp.int32)])
+                      f64(MU_SHRINK), arr(1e-8), arr(1.0), f64(1.0)],
+              outputs=[arr(1.0), mu, nu, arr(1.0), acc, st, arr(0, wp.int32), arr(0, wp.int32),
+                       arr(0, wp.int32), arr(0, wp.int32)])
     return int(acc.numpy()[0]), float(mu.numpy()[0])
 
 
