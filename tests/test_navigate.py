@@ -150,7 +150,8 @@ def test_default_phantom_reaches_the_aneurysm(tmp_path):
     code = scene.main(["--test", "--viewer", "null", "--quiet", "--json", str(out), "--plot", str(tmp_path / "nav.png")])
     data = json.loads(out.read_text())
     assert code == 0, data["message"]
-    assert data["reached"] and data["tip_distance_to_target_m"] <= data["reach_tolerance_m"]
+    # reached is an arc-length criterion along the route (navigation/reach.py), not a Euclidean ball
+    assert data["reached"] and data["tip_arc_error_m"] <= data["reach_tolerance_m"]
     assert data["max_penetration_m"] == 0.0
     assert (tmp_path / "nav.png").stat().st_size > 10_000
     from warp_rods.navigation.cases import phantom_case
