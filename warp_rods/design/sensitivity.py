@@ -86,8 +86,8 @@ def refactor(solver, state, control, terms) -> None:
         t.evaluate(m, state, control, asm, active, True)
     mode = wp.full(m.rod_count, int(MODE_PROBE), dtype=wp.int32, device=m.device)
     wp.launch(ldlt_solve_kernel, dim=m.rod_count,
-              inputs=[asm.band, asm.grad, control.dof_fixed, m.rod_dof_start, m.rod_segments, m.rod_damping_position,
-                      m.rod_damping_twist, mode, solver.mu],
+              inputs=[asm.band, asm.grad, control.dof_fixed, m.rod_dof_start, m.rod_segments, m.dof_damping, mode,
+                      solver.mu],
               outputs=[solver.factor, solver.delta, solver.negative_pivots, solver.most_negative, solver.g_dot_delta,
                        solver.delta_d_delta], device=m.device)
 

@@ -123,22 +123,15 @@ class Navigator:
         # Barrier: the activation distance ĝ grows with the lumen, 5 % of the median lumen radius
         # along the route within [0.1 r, r] (0.09 mm in the 2–5 mm phantom, r in an aorta: a
         # wider band is smoother and converges in ~10× fewer iterations on coarse meshes). The
-        # stiffness: the contact term's default, ~E·I_min/(L³ ĝ), takes the soft tip's stiffness
-        # over the whole rod's length; the body, 100× stiffer, then presses samples to within
-        # ~1e-9 m of the wall and Newton stalls. The body's own scale is used instead:
-        # κ = E·I_body/(ĝ·(20 r)³), 20 r ≈ 6 mm being the length of a vessel bend.
-        sec = spec.section
+        # stiffness, the solver's metric and μ0 are the defaults: they come from each edge's own
+        # stiffness and run (warp_rods.rod.scales), so the graded wire needs no overrides.
         dhat = float(np.clip(0.05 * np.median(route.clearance), 0.1 * spec.radius, spec.radius))
-        contact = {"activation_distance": dhat,
-                   "stiffness": spec.body_modulus * sec.second_moments[0] / (dhat * (20.0 * spec.radius) ** 3)}
+        contact = {"activation_distance": dhat}
         contact.update(contact_options or {})
-        insertion = {"mu0": 1e-4}
-        insertion.update(insertion_options or {})
-        # The solver's residual is made dimensionless by E·I_min/L² of the whole rod (the soft tip's
-        # stiffness over the long rod's length): ask for a residual force of ``force_tolerance`` of
-        # the tip's own scale E·I_tip/L_tip² instead (2.6e-6 N for the defaults: 1 % of the tip's
-        # bending force scale, ~1e-3 of the contact forces).
-        tolerance = force_tolerance * (spec.length / spec.tip_length) ** 2
+        insertion = dict(insertion_options or {})
+        # The residual is per DOF in its own part's units (the tip's force over E·I_tip/ℓ_tip²):
+        # ``force_tolerance`` is the tolerance itself.
+        tolerance = force_tolerance
         self.insertion = Insertion(spec, lumen, inlet, field=self.field, friction=friction, device=device,
                                    tolerance=tolerance, contact_options=contact, warm_start=warm_start, **insertion)
         gw = self.insertion.guidewire

@@ -200,19 +200,6 @@ class Guidewire:
         return int(self.tip_edges[0])
 
 
-def _set_edge_moduli(builder: RodBuilder, rod: int, moduli: np.ndarray, spec: GuidewireSpec) -> None:
-    """Give rod ``rod`` a Young's modulus per edge [Pa] (E·A, E·I and G·J scaled per edge).
-
-    ``RodBuilder.add_rod`` takes one modulus per rod; the builder keeps per-edge stiffness arrays,
-    so a non-uniform rod is the uniform one with those arrays rescaled before ``finalize``.
-    """
-    rod_spec = builder._rods[rod]
-    ratio = moduli / rod_spec.youngs_modulus
-    rod_spec.stretch = rod_spec.stretch * ratio
-    rod_spec.bend = rod_spec.bend * ratio[:, None]
-    rod_spec.twist = rod_spec.twist * ratio
-
-
 def build_guidewire(spec: GuidewireSpec, base_position, direction, *, device: str = "cpu") -> Guidewire:
     """Build the guidewire as a straight rod from ``base_position`` [m] along ``direction``
     (node 0 clamped there, tip at ``base_position + length·direction``)."""
@@ -231,10 +218,9 @@ def build_guidewire(spec: GuidewireSpec, base_position, direction, *, device: st
     moduli = spec.distal_modulus + (spec.body_modulus - spec.distal_modulus) * ramp
     moduli[tip] = spec.tip_modulus
     builder = RodBuilder()
-    rod = builder.add_rod(length=float(s[-1]), segments=n, section=spec.section, youngs_modulus=spec.body_modulus,
+    builder.add_rod(length=float(s[-1]), segments=n, section=spec.section, youngs_modulus=moduli,
                           poisson_ratio=spec.poisson_ratio, density=spec.density, magnetization=mag,
                           base_frame=frame_from_tangent(d), clamped=True, rest_positions=pos)
-    _set_edge_moduli(builder, rod, moduli, spec)
     model = builder.finalize(device=device)
     return Guidewire(model=model, spec=spec, edge_lengths=lengths, tip_edges=tip, arc_length=s)
 

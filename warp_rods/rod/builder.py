@@ -60,8 +60,34 @@ class RodSpec:
     rest_twist: float  # [rad/m], added to the twist of the rest frames
     clamped: bool
     pinned: list[int] = field(default_factory=list)
-    youngs_modulus: float = 0.0
-    section: CircularSection | RectangularSection | None = None
+    youngs_modulus: float | np.ndarray = 0.0  # [Pa]: a float for a uniform rod, else (N,) per edge
+    section: CircularSection | RectangularSection | tuple | None = None  # a tuple of N: per edge
+
+
+def _per_edge_sections(section, n: int) -> tuple:
+    """``section`` (one section, or a sequence of ``n``, one per edge) as a tuple of ``n``."""
+    kinds = (CircularSection, RectangularSection)
+    if isinstance(section, kinds):
+        return (section,) * n
+    if isinstance(section, (list, tuple)) and len(section) == n and all(isinstance(x, kinds) for x in section):
+        return tuple(section)
+    raise ValueError(f"section must be a CircularSection or RectangularSection, or a sequence of {n} of them "
+                     f"(one per edge), got {section!r}")
+
+
+def _per_edge_modulus(youngs_modulus, n: int) -> np.ndarray:
+    """Young's modulus as an (n,) array [Pa] from a scalar or a per-edge array; each entry > 0."""
+    e = np.asarray(youngs_modulus, dtype=float)
+    if e.ndim == 0:
+        return np.full(n, check_positive("youngs_modulus", float(e), "Pa"))
+    if e.shape != (n,):
+        raise ValueError(f"youngs_modulus must be a positive number or an ({n},) array (one per edge) in Pa, "
+                         f"got shape {e.shape}")
+    bad = np.flatnonzero(~(np.isfinite(e) & (e > 0.0)))
+    if bad.size:
+        k = int(bad[0])
+        raise ValueError(f"youngs_modulus[{k}] must be finite and > 0 Pa (valid range (0, inf)), got {e[k]!r}")
+    return e.copy()
 
 
 def _contact_radius(section) -> float:
@@ -118,8 +144,10 @@ class RodBuilder:
         Args:
             length: arc length L [m] of the rest centerline.
             segments: number of edges N (N+1 nodes), ≥ 1.
-            section: cross-section (area, I1, I2, J).
-            youngs_modulus: E [Pa].
+            section: cross-section (area, I1, I2, J): one for the whole rod, or a sequence of N
+                sections, one per edge (a graded wire: per-edge stiffness and contact radius).
+            youngs_modulus: E [Pa]: a number, or an (N,) array, one per edge (a soft tip on a
+                stiff body). Every stiffness of an edge (E·A, E·I1, E·I2, G·J) uses its own E.
             poisson_ratio: ν in (−1, 0.5]; shear modulus G = E/(2(1+ν)). Default 0.5 (incompressible elastomer).
             density: ρ [kg/m³] (inertia of the dynamic solvers and gravity).
             magnetization: remanent magnetisation density [A/m] in the material frame (d1, d2, t):
@@ -138,9 +166,8 @@ class RodBuilder:
         """
         length = check_positive("length", length, "m")
         n = check_int_at_least("segments", segments, 1)
-        if not isinstance(section, (CircularSection, RectangularSection)):
-            raise ValueError(f"section must be a CircularSection or RectangularSection, got {section!r}")
-        e_mod = check_positive("youngs_modulus", youngs_modulus, "Pa")
+        sections = _per_edge_sections(section, n)
+        e_mod = _per_edge_modulus(youngs_modulus, n)
         nu = check_range("poisson_ratio", poisson_ratio, -1.0, 0.5, low_open=True)
         rho = check_positive("density", density, "kg/m^3")
         stretch_scale = check_positive("stretch_scale", stretch_scale)
@@ -218,9 +245,12 @@ class RodBuilder:
             if not 0 <= k <= n:
                 raise ValueError(f"pinned_nodes entries must be node indices in [0, {n}], got {k}")
 
-        i1, i2 = section.second_moments
+        area = np.array([sec.area for sec in sections])
+        i12 = np.array([sec.second_moments for sec in sections])  # (N, 2): I1, I2
+        torsion = np.array([sec.torsion_constant for sec in sections])
         g_mod = e_mod / (2.0 * (1.0 + nu))
-        ones = np.ones(n)
+        uniform_e = bool(np.all(e_mod == e_mod[0]))
+        uniform_section = all(sec is sections[0] for sec in sections) or all(sec == sections[0] for sec in sections)
         self._rods.append(
             RodSpec(
                 segments=n,
@@ -228,19 +258,19 @@ class RodBuilder:
                 rest_positions=pos,
                 rest_d1=d1,
                 base_frame=frame,
-                stretch=ones * e_mod * section.area * stretch_scale,
-                bend=np.tile([e_mod * i1, e_mod * i2], (n, 1)),
-                twist=ones * g_mod * section.torsion_constant,
-                mass_per_length=ones * rho * section.area,
-                polar_inertia_per_length=ones * rho * (i1 + i2),
-                area=ones * section.area,
-                radius=ones * _contact_radius(section),
+                stretch=e_mod * area * stretch_scale,
+                bend=e_mod[:, None] * i12,
+                twist=g_mod * torsion,
+                mass_per_length=rho * area,
+                polar_inertia_per_length=rho * i12.sum(axis=1),
+                area=area,
+                radius=np.array([_contact_radius(sec) for sec in sections]),
                 magnetization=mag,
                 rest_twist=float(rest_twist),
                 clamped=bool(clamped),
                 pinned=pinned,
-                youngs_modulus=e_mod,
-                section=section,
+                youngs_modulus=float(e_mod[0]) if uniform_e else e_mod,
+                section=sections[0] if uniform_section else sections,
             )
         )
         return len(self._rods) - 1

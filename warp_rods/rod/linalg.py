@@ -1,7 +1,7 @@
 """Banded symmetric solves inside Warp: one thread per rod, no host round trip.
 
 The per-rod Hessian in the interleaved DOF order has half-bandwidth ``BAND`` = 10. The kernel
-factors A = H + μ D (D the solver's diagonal metric) as L·diag(d)·Lᵀ in band storage
+factors A = H + μ D (D the solver's diagonal metric, per DOF: ``Model.dof_damping``) as L·diag(d)·Lᵀ in band storage
 (O(n·BAND²) per rod), counts negative pivots (the inertia of A, by Sylvester's law), and solves
 A δ = −g. Rows and columns of fixed DOFs (clamp, pins) are replaced by the identity.
 
@@ -50,8 +50,7 @@ def ldlt_solve_kernel(
     fixed: wp.array(dtype=wp.int32),
     rod_dof_start: wp.array(dtype=wp.int32),
     rod_segments: wp.array(dtype=wp.int32),
-    damping_position: wp.array(dtype=f64),
-    damping_twist: wp.array(dtype=f64),
+    damping: wp.array(dtype=f64),
     mode: wp.array(dtype=wp.int32),
     mu: wp.array(dtype=f64),
     # outputs
@@ -68,11 +67,9 @@ def ldlt_solve_kernel(
         return
     s = rod_dof_start[rod]
     n = 4 * rod_segments[rod] + 3
-    shift_x = f64(0.0)
-    shift_t = f64(0.0)
+    shift = f64(0.0)  # μ in a damped step (the metric D is per DOF), 0 in a probe
     if m == MODE_STEP:
-        shift_x = mu[rod] * damping_position[rod]
-        shift_t = mu[rod] * damping_twist[rod]
+        shift = mu[rod]
     neg = int(0)
     kneg = int(-1)
     dmin = f64(0.0)
@@ -84,9 +81,7 @@ def ldlt_solve_kernel(
     ywin = BandRow()  # ywin[b] = y_{j−b} of the forward substitution
     for j in range(n):
         r = s + j
-        sh = shift_x
-        if j % 4 == 3:
-            sh = shift_t
+        sh = shift * damping[r]
         # row j of L: L[j, j−a] = (A[j, j−a] − Σ_{b>a} (L[j, j−b] d_{j−b}) L[j−a, j−b]) / d_{j−a}
         u = BandRow()  # u[b] = L[j, j−b] d_{j−b}
         lrow = BandRow()  # lrow[b] = L[j, j−b]
@@ -165,10 +160,7 @@ def ldlt_solve_kernel(
         if fixed[s + j] == 0:
             dj = delta[s + j]
             gd = gd + grad[s + j] * dj
-            w = damping_position[rod]
-            if j % 4 == 3:
-                w = damping_twist[rod]
-            dd = dd + w * dj * dj
+            dd = dd + damping[s + j] * dj * dj
         else:
             delta[s + j] = f64(0.0)
     g_dot_delta[rod] = gd

@@ -18,6 +18,7 @@ import warp as wp
 
 from .._types import f64, vec3
 from .frames import transport
+from .scales import rod_scales
 from .topology import NODE_CLAMP, NODE_END, NODE_INTERIOR, Topology  # noqa: F401 (NODE_*: re-exported)
 from .control import Control  # noqa: F401 (re-exported: model.control() makes one)
 
@@ -36,8 +37,15 @@ class Model:
     ``edge_radius`` [m] (contact radius: the circle's radius, a rectangle's half-diagonal).
     Per-rod arrays (``rod_count``): ``rod_node_start``, ``rod_edge_start``, ``rod_dof_start``,
     ``rod_segments``, ``rod_length`` [m], ``rod_force_scale`` E·I/L² [N], ``rod_moment_scale``
-    E·I/L [N·m] (E·I the smaller bending stiffness), ``rod_stiffness_ratio`` E·A·L²/(E·I).
-    Per-DOF: ``dof_fixed`` (1 where the clamp or a pin fixes the DOF), ``dof_rod``.
+    E·I/L [N·m] (E·I the smallest bending stiffness of the rod: its reference scales),
+    ``rod_stiffness_ratio`` E·A·L²/(E·I), ``rod_energy_scale`` [J] (the softest run's b/ℓ: the
+    Newton-decrement test's unit); on the host ``rod_floor_np`` [1/m], ``edge_line_stiffness_np``
+    (per edge b/ℓ³ [N/m²]) and its per-rod maximum ``rod_line_stiffness_np`` (the contact term's
+    default barrier stiffness, :mod:`warp_rods.rod.scales`).
+    Per-DOF: ``dof_fixed`` (1 where the clamp or a pin fixes the DOF), ``dof_rod``,
+    ``dof_scale`` (the residual's divisor: local force scale b/ℓ² [N] per position DOF, moment
+    scale G·J/ℓ_t [N·m] per twist DOF, :mod:`warp_rods.rod.scales`), ``dof_damping`` (the implicit
+    solver's diagonal metric: b·h̄/ℓ⁴ [N/m] per position, G·J·h/ℓ_t² [N·m] per twist).
     Index maps (:mod:`warp_rods.rod.topology`): ``edge_node`` (first node of each edge), ``node_edge``
     (edge starting at each node, −1 at a rod's last node); ``topology`` holds them all on the host.
     Per rod on the host: ``rods`` (the builder's :class:`~warp_rods.rod.builder.RodSpec` records),
@@ -110,7 +118,30 @@ class Model:
         self.rod_stiffness_ratio_np = ea * lengths**2 / ei_min
         self.rod_clamped_np = clamped
         h = lengths / seg
-        gj = np.array([r.twist.min() for r in rods])
+
+        # Per-DOF scales from the local stiffness over its run (warp_rods.rod.scales): residual
+        # divisors, the implicit solver's damping metric, the round-off floor, the barrier's line
+        # stiffness. A uniform rod gets E·I/L², E·I/L, E·I·h/L⁴, G·J·h/L² as before.
+        dof_scale = np.ones(self.dof_count)
+        dof_damping = np.ones(self.dof_count)
+        floor = np.zeros(self.rod_count)
+        line = np.zeros(self.rod_count)
+        energy = np.zeros(self.rod_count)
+        edge_line = np.zeros(self.edge_count)
+        for r, spec in enumerate(rods):
+            es, n, d0 = edge_start[r], spec.segments, dof_start[r]
+            sc = rod_scales(spec.bend, spec.twist, spec.stretch, rest_len[es : es + n], spec.length, h[r])
+            dof_scale[d0 : d0 + 4 * n + 3] = np.repeat(sc["force"], 4)[: 4 * n + 3]
+            dof_scale[d0 + 3 : d0 + 4 * n : 4] = sc["moment"]
+            dof_damping[d0 : d0 + 4 * n + 3] = np.repeat(sc["damping_position"], 4)[: 4 * n + 3]
+            dof_damping[d0 + 3 : d0 + 4 * n : 4] = sc["damping_twist"]
+            floor[r], line[r], energy[r] = sc["floor"], sc["line_stiffness"], sc["energy"]
+            edge_line[es : es + n] = sc["edge_line_stiffness"]
+        self.dof_scale_np = dof_scale
+        self.dof_damping_np = dof_damping
+        self.edge_line_stiffness_np = edge_line
+        self.rod_floor_np = floor
+        self.rod_line_stiffness_np = line
 
         dev = device
         self.rod_node_start = wp.array(node_start, dtype=wp.int32, device=dev)
@@ -118,18 +149,18 @@ class Model:
         self.rod_dof_start = wp.array(dof_start, dtype=wp.int32, device=dev)
         self.rod_segments = wp.array(seg, dtype=wp.int32, device=dev)
         self.rod_length = wp.array(lengths, dtype=f64, device=dev)
+        # the rod's reference scales (softest edge over the whole length): E·I_min/L², E·I_min/L
         self.rod_force_scale = wp.array(ei_min / lengths**2, dtype=f64, device=dev)
         self.rod_moment_scale = wp.array(ei_min / lengths, dtype=f64, device=dev)
         self.rod_stiffness_ratio = wp.array(self.rod_stiffness_ratio_np, dtype=f64, device=dev)
+        self.dof_scale = wp.array(dof_scale, dtype=f64, device=dev)
+        self.rod_energy_scale = wp.array(energy, dtype=f64, device=dev)
         # Diagonal "damping" metric of the implicit pseudo-time stepping, from bending and twist
-        # only (E·I·h/L⁴ per position, G·J·h/L² per twist), so the step never depends on E·A. Both
-        # scale with h like a lumped mass: relative to the Hessian's softest (global) modes,
-        # E·I·h/L⁴ and G·J·h/L², μ then means the same at every N (an E·I/(L²h) metric damped
-        # the global modes N² times more at large N, and the iteration count grew with N).
-        self.rod_damping_position = wp.array(ei_min * h / lengths**4, dtype=f64, device=dev)
-        # the stiffness-like metric E·I/(L²h), used when a term limits the step (contact)
-        self.rod_damping_position_local = wp.array(ei_min / (lengths**2 * h), dtype=f64, device=dev)
-        self.rod_damping_twist = wp.array(gj * h / lengths**2, dtype=f64, device=dev)
+        # only, so the step never depends on E·A. Both scale with h like a lumped mass: relative
+        # to the Hessian's softest modes of each run, b·h̄/ℓ⁴ and G·J·h/ℓ², μ then means the same at
+        # every N (an E·I/(L²h) metric damped the global modes N² times more at large N, and the
+        # iteration count grew with N).
+        self.dof_damping = wp.array(dof_damping, dtype=f64, device=dev)
         self.rod_clamped = wp.array(clamped.astype(np.int32), dtype=wp.int32, device=dev)
 
         self.node_rod = wp.array(node_rod, dtype=wp.int32, device=dev)
@@ -203,7 +234,8 @@ class Model:
 
     # -- per-rod data -------------------------------------------------------------------
     def section(self, rod: int):
-        """The cross-section of ``rod`` (a CircularSection or RectangularSection)."""
+        """The cross-section of ``rod`` (a CircularSection or RectangularSection; a tuple of one
+        per edge where the builder was given per-edge sections)."""
         return self.rods[rod].section
 
     def pinned_nodes(self, rod: int) -> tuple[int, ...]:

@@ -75,22 +75,18 @@ def residual_kernel(
     grad: wp.array(dtype=f64),
     fixed: wp.array(dtype=wp.int32),
     dof_rod: wp.array(dtype=wp.int32),
-    rod_dof_start: wp.array(dtype=wp.int32),
-    force_scale: wp.array(dtype=f64),
-    moment_scale: wp.array(dtype=f64),
+    dof_scale: wp.array(dtype=f64),
     active: wp.array(dtype=wp.int32),
     # outputs
     residual: wp.array(dtype=f64),
 ):
-    """Largest |∂E/∂q| of each rod's free DOFs over E·I/L² (positions) or E·I/L (twists)."""
+    """Largest |∂E/∂q| of each rod's free DOFs over the DOF's local scale (``Model.dof_scale``:
+    b/ℓ² for positions, b/ℓ for twists; E·I/L², E·I/L for a uniform rod)."""
     d = wp.tid()
     rod = dof_rod[d]
     if active[rod] == 0 or fixed[d] != 0:
         return
-    scale = force_scale[rod]
-    if (d - rod_dof_start[rod]) % 4 == 3:
-        scale = moment_scale[rod]
-    r = wp.abs(grad[d]) / scale
+    r = wp.abs(grad[d]) / dof_scale[d]
     if not wp.isfinite(r):
         r = f64(1.0e300)
     wp.atomic_max(residual, rod, r)
@@ -130,11 +126,12 @@ class RelaxSolver:
         self.status = wp.zeros(rc, dtype=wp.int32, device=dev)
         self.active = wp.zeros(rc, dtype=wp.int32, device=dev)
         self.dof_rod = model.dof_rod
-        seg = model.rod_segments_np.astype(float)
         # one ulp of the absolute positions is ε·(|x_0| + L): a rod based far from the origin has
-        # a proportionally higher floor
-        reach = 1.0 + np.linalg.norm(model.base_position_np, axis=1) / model.rod_length_np
-        self.tolerance_floor = floor_factor * EPS * reach * np.maximum(seg**3, model.rod_stiffness_ratio_np * seg)
+        # a proportionally higher floor; per node ε(|x_0| + L)·ℓ²·max(1/h̄³, E·A/(b·h̄)) in its local
+        # units (warp_rods.rod.scales), the largest over the rod: ε(1 + |x_0|/L)·max(N³, ratio·N)
+        # for a uniform rod
+        reach = np.linalg.norm(model.base_position_np, axis=1) + model.rod_length_np
+        self.tolerance_floor = floor_factor * EPS * reach * model.rod_floor_np
         self.tolerance_effective = np.maximum(self.tolerance, self.tolerance_floor)
         self._tolerance_in = wp.array(self.tolerance_effective, dtype=f64, device=dev)
         self.use_graph = use_graph
@@ -350,8 +347,8 @@ class RelaxSolver:
             term.evaluate(m, state, control, a, self.active, False)
         zero(self.residual)
         wp.launch(residual_kernel, dim=m.dof_count,
-                  inputs=[a.grad, control.dof_fixed, self.dof_rod, m.rod_dof_start, m.rod_force_scale, m.rod_moment_scale,
-                          self.active], outputs=[self.residual], device=m.device)
+                  inputs=[a.grad, control.dof_fixed, self.dof_rod, m.dof_scale, self.active],
+                  outputs=[self.residual], device=m.device)
 
     def _result(self, state, control, elapsed: float, iterations: np.ndarray, escapes: np.ndarray) -> RelaxResult:
         """Report at the returned state: the residual is evaluated once more there, for every rod."""

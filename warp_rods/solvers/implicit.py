@@ -5,8 +5,10 @@ Each iteration takes one backward-Euler step of the overdamped flow D q̇ = −�
 about the current state (pseudo-transient continuation):
 
     (H + μ D) δ = −g,      μ = 1/Δτ (inverse pseudo-time step, dimensionless: D is diagonal,
-                           E·I·h/L⁴ per position and G·J·h/L² per twist, built from bending and
-                           twist stiffness only, so nothing scales with E·A; μ0 = 100)
+                           per DOF ``Model.dof_damping``: b·h̄/ℓ⁴ per position and G·J·h/ℓ² per
+                           twist with the local stiffness b, G·J over its run ℓ (E·I·h/L⁴,
+                           G·J·h/L² for a uniform rod, :mod:`warp_rods.rod.scales`), built from
+                           bending and twist stiffness only, so nothing scales with E·A; μ0 = 100)
 
 and accepts it when the energy decreases as the quadratic model predicts (gain ratio ρ > 0,
 energy guard). D scales with the edge length h like a lumped mass, as the softest (global) modes
@@ -18,9 +20,12 @@ predicts a decrease: rejecting those steps only escalated μ by orders of magnit
 dozen steps to undo. Otherwise an indefinite H + μD rejects the step, so that the stability
 probe, not a damped step, picks the branch at a saddle. A warm start (initial residual far below
 the largest this solver has started the rod from, e.g. a small field change after a solve)
-starts from a proportionally smaller μ (≥ μ0/100). When a term limits the step (contact), the
-stiffness-like metric E·I/(L²h) with μ0 = 0.01 is kept: its step filter was validated with it, and
-with the mass-like one a rod pushed into a wall had every step cut to ~0.3 % and crawled. The pseudo-time step grows (μ shrinks, Nielsen's rule) on success, so the method
+starts from a proportionally smaller μ (≥ μ0/100). One metric and one μ0 for every solve,
+contact included. A term that limits the step (the contact term's collision check) cuts the
+straight path state → trial to a fraction a; the trial is then that very point of the path (the
+chord, :func:`~warp_rods.rod.kinematics.chord_kernel`), the one the check certified, and a cut
+below ½ is a trust-region shrink: μ ← μ/a, so that the next step is not cut again by the same
+amount. The pseudo-time step grows (μ shrinks, Nielsen's rule) on success, so the method
 is Newton's near equilibrium (quadratic convergence), and shrinks on failure, so it never
 diverges. Stretching is exact and implicit: no step depends on the axial wave speed.
 
@@ -30,7 +35,7 @@ with reference frames moved by parallel transport.
 
 At a stationary point (residual within tolerance) the Hessian itself is factored. Positive pivots
 only: a stable equilibrium, converged when the Newton decrement gᵀH⁻¹g is within
-``DECREMENT_TOLERANCE``·tolerance²·E·I/L as well (or below the energy's round-off); otherwise H is
+``DECREMENT_TOLERANCE``·tolerance²·E·I/L (``Model.rod_energy_scale``) as well (or below the energy's round-off); otherwise H is
 nearly singular (a pitchfork, where the energy is quartic along the buckling mode and the residual
 no longer bounds the distance to the equilibrium) and the iteration goes on: the Newton correction
 is taken and probed again, or, where it raised the energy, damped steps continue below the
@@ -48,7 +53,7 @@ import numpy as np
 import warp as wp
 
 from .._types import BAND, f64
-from ..rod.kinematics import commit_kernel, fill_kernel, retract_kernel, retraction_mode_kernel
+from ..rod.kinematics import chord_kernel, commit_kernel, fill_kernel, retract_kernel, retraction_mode_kernel
 from ..rod.linalg import MODE_IDLE, MODE_PROBE, MODE_STEP, ldlt_solve_kernel
 from ..terms.assembly import zero
 from ..validation import check_int_at_least, check_positive
@@ -57,9 +62,8 @@ from .result import CONVERGED, DIVERGED, FAILED, NOT_CONVERGED, RUNNING, SINGULA
 
 wp.set_module_options({"enable_backward": False})
 
-#: Default μ0 with the mass-like metric, and with the stiffness-like one (step-limiting terms).
+#: Default μ0 (the metric is the Model's per-DOF ``dof_damping`` for every solve, contact included).
 MU0 = 100.0
-MU0_LOCAL = 0.01
 #: A step of an indefinite H + μD may be accepted while the residual is above this multiple of the
 #: rod's initial residual (a previous step damaged the state: a kinked free end).
 INDEFINITE_RESIDUAL = 100.0
@@ -68,7 +72,7 @@ INDEFINITE_RESIDUAL = 100.0
 #: regime in 2–3 steps instead of 5–6 (N = 100, 135°, Λ = 10: 10 iterations instead of 11).
 MU_SHRINK = 0.1
 #: A stable stationary point is converged when its Newton decrement gᵀH⁻¹g is at most this multiple
-#: of tolerance²·(E·I/L) (or below the energy's round-off): what a residual at the tolerance implies
+#: of tolerance²·(E·I/L) (``Model.rod_energy_scale``: the softest run's b/ℓ; or below the energy's round-off): what a residual at the tolerance implies
 #: where the stiffness is O(E·I/L³) per L² of displacement. Measured on the buckling beam at
 #: Λ_cr(1 + 1e-6): the residual test alone stopped at 75 % of the buckled amplitude (decrement 3e6×
 #: this bound); a converged well-conditioned cantilever has decrements ~1e-20, far below.
@@ -233,8 +237,13 @@ def accept_kernel(
         if scale[rod] >= f64(0.5):
             c = f64(2.0) * rho - f64(1.0)
             mu[rod] = wp.max(mu[rod] * wp.max(mu_shrink, f64(1.0) - c * c * c), mu_min)
-        # (a step a term cut below half says nothing about the pseudo-time step: μ is kept)
-        nu[rod] = f64(2.0)
+            nu[rod] = f64(2.0)
+        else:
+            # a term (the collision check) cut the step to a < 1/2: a trust-region shrink. Where
+            # μD dominates H the step is ∝ 1/μ, so μ/a makes the next step about as long as the
+            # part that was allowed (not cut again by the same amount); at least doubled
+            mu[rod] = wp.max(mu[rod], mu_min) / wp.min(wp.max(scale[rod], MIN_STEP_FRACTION), f64(0.5))
+            nu[rod] = f64(2.0)
     else:
         mu[rod] = mu[rod] * nu[rod]
         nu[rod] = nu[rod] * f64(2.0)
@@ -432,7 +441,7 @@ class SolverImplicit(RelaxSolver):
         for term in self._terms(control):
             term.energy(m, state, control, a.energy, a.energy_abs, self.active)
         wp.synchronize_device(m.device)
-        wp.launch(init_rods_kernel, dim=m.rod_count, inputs=[a.energy, self._tolerance_in, f64(self._mu0(control))],
+        wp.launch(init_rods_kernel, dim=m.rod_count, inputs=[a.energy, self._tolerance_in, f64(self._mu0())],
                   outputs=[self.status, self.mu, self.nu, self.step_scale, self.rod_iterations, self.escapes,
                            self.tolerance_rod, self.corrected, self.singular], device=m.device)
         wp.launch(status_active_kernel, dim=m.rod_count, inputs=[self.status], outputs=[self.active],
@@ -451,14 +460,14 @@ class SolverImplicit(RelaxSolver):
             term.evaluate(m, state, control, a, self.active, True)
         zero(self.residual)
         wp.launch(residual_kernel, dim=m.dof_count,
-                  inputs=[a.grad, control.dof_fixed, self.dof_rod, m.rod_dof_start, m.rod_force_scale,
-                          m.rod_moment_scale, self.active], outputs=[self.residual], device=dev)
+                  inputs=[a.grad, control.dof_fixed, self.dof_rod, m.dof_scale, self.active],
+                  outputs=[self.residual], device=dev)
         wp.launch(choose_mode_kernel, dim=m.rod_count,
-                  inputs=[self.status, self.residual, self.tolerance_rod, a.energy, self.rod_iterations, f64(self._mu0(control))],
+                  inputs=[self.status, self.residual, self.tolerance_rod, a.energy, self.rod_iterations, f64(self._mu0())],
                   outputs=[self.mode, self.mu, self.residual_reference, self.corrected, self.singular], device=dev)
         wp.launch(ldlt_solve_kernel, dim=m.rod_count,
-                  inputs=[a.band, a.grad, control.dof_fixed, m.rod_dof_start, m.rod_segments, self._damping(control),
-                          m.rod_damping_twist, self.mode, self.mu],
+                  inputs=[a.band, a.grad, control.dof_fixed, m.rod_dof_start, m.rod_segments, m.dof_damping,
+                          self.mode, self.mu],
                   outputs=[self.factor, self.delta, self.negative_pivots, self.most_negative, self.g_dot_delta,
                            self.delta_d_delta], device=dev)
         wp.launch(escape_scale_kernel, dim=m.rod_count,
@@ -469,13 +478,17 @@ class SolverImplicit(RelaxSolver):
         limiting = [term for term in terms if term.has_step_limit]
         if limiting:
             # step filter: terms cut the straight path state → trial (e.g. before a contact sample
-            # reaches a wall); the step is rescaled and the trial formed again
+            # reaches a wall); the trial becomes the point of that path they certified
             wp.launch(fill_kernel, dim=m.rod_count, inputs=[self.step_limit, f64(1.0)], device=dev)
             for term in limiting:
                 term.limit_step(m, state, tr, control, self.step_limit, self.active)
             wp.launch(apply_limit_kernel, dim=m.rod_count, inputs=[self.mode, self.step_limit],
                       outputs=[self.scale, self.limited], device=dev)
-            self._retract(state, tr, control)
+            wp.launch(chord_kernel, dim=m.rod_count,
+                      inputs=[state.x, state.theta, state.tangent, state.ref_d1, state.ref_twist, self.step_limit,
+                              self.mode, m.rod_node_start, m.rod_edge_start, m.rod_segments, m.node_kind,
+                              control.base_d1, control.base_tangent],
+                      outputs=[tr.x, tr.theta, tr.tangent, tr.ref_d1, tr.ref_twist], device=dev)
         zero(self.energy_trial)
         zero(self.energy_trial_abs)
         for term in terms:
@@ -484,7 +497,7 @@ class SolverImplicit(RelaxSolver):
                   inputs=[self.mode, a.energy, a.energy_abs, self.energy_trial, self.g_dot_delta, self.delta_d_delta,
                           self.negative_pivots, self.scale, f64(self.mu_max), f64(self.mu_min),
                           self.residual, f64(self.indefinite_residual), f64(self.mu_shrink), self.tolerance_rod,
-                          m.rod_moment_scale, f64(self.decrement_tolerance)],
+                          m.rod_energy_scale, f64(self.decrement_tolerance)],
                   outputs=[self.residual_start, self.mu, self.nu, self.step_scale, self.accepted, self.status, self.rod_iterations,
                            self.escapes, self.corrected, self.singular], device=dev)
         wp.launch(commit_kernel, dim=m.node_count,
@@ -493,22 +506,8 @@ class SolverImplicit(RelaxSolver):
                   outputs=[state.x, state.theta, state.tangent, state.ref_d1, state.ref_twist], device=dev)
         wp.launch(status_active_kernel, dim=m.rod_count, inputs=[self.status], outputs=[self.active], device=dev)
 
-    def _step_limited(self, control) -> bool:
-        return any(getattr(t, "has_step_limit", False) for t in self._terms(control))
-
-    def _damping(self, control):
-        """The position metric: mass-like (E·I·h/L⁴, iterations flat in N) unless a term limits the
-        step (contact), which keeps the stiffness-like E·I/(L²h) its step filter was validated with:
-        with the mass-like metric the filter cut every step of a rod pushed into a wall to ~0.3 %
-        and the relax crawled (300 iterations instead of 99)."""
-        m = self.model
-        return m.rod_damping_position_local if self._step_limited(control) else m.rod_damping_position
-
-    def _mu0(self, control) -> float:
-        """μ0 for the metric in use (100 with the mass-like one, 0.01 with the stiffness-like one)."""
-        if self.mu0 is not None:
-            return self.mu0
-        return MU0_LOCAL if self._step_limited(control) else MU0
+    def _mu0(self) -> float:
+        return MU0 if self.mu0 is None else self.mu0
 
     def _retract(self, state, trial, control) -> None:
         m = self.model

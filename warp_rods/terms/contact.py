@@ -185,7 +185,6 @@ class ContactTerm(Term):
         self.sample_s = wp.array(s, dtype=f64, device=dev)
         self.sample_w = wp.array(w, dtype=f64, device=dev)
         self.sample_edge = wp.array(edge, dtype=wp.int32, device=dev)
-        ei = model.rod_force_scale.numpy() * model.rod_length_np**2
         dhat = (np.full(rc, self.activation_distance) if self.activation_distance is not None
                 else DEFAULT_ACTIVATION_FRACTION * r_rod)
         if self.stiffness is not None:
@@ -193,7 +192,7 @@ class ContactTerm(Term):
         elif self.line_load is not None:
             kappa = self.line_load / ((np.log(2.0) + 0.5) * dhat)  # −b'(ĝ/2) = κ ĝ (ln 2 + ½)
         else:
-            kappa = DEFAULT_STIFFNESS_FACTOR * ei / (model.rod_length_np**3 * dhat)
+            kappa = DEFAULT_STIFFNESS_FACTOR * model.rod_line_stiffness_np / dhat  # local b/ℓ³ (rod.scales)
         eps = np.full(rc, self.slip_length) if self.slip_length is not None else SLIP_LENGTH_FRACTION * r_rod
         self.dhat_np, self.kappa_np, self.eps_np = dhat, kappa, eps
         self.rod_dhat = wp.array(dhat, dtype=f64, device=dev)
