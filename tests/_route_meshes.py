@@ -75,3 +75,25 @@ def y_bifurcation(radius=0.002, stem=0.03, branch=0.03, angle_deg=35.0, sections
 def make_lumen(vertices, faces, cap_faces=None):
     """A ``Lumen`` from arrays in metres (the loader's repair applies)."""
     return Lumen.from_arrays(vertices, faces, units="m", cap_faces=cap_faces)
+
+
+def side_branch(radius=0.002, stem=0.025, pouch=0.0025, branch=0.025, angle_deg=90.0, sections=32):
+    """A stem along +x from the origin to ``stem``, continuing straight as a blind pouch ``pouch``
+    long beyond the fork (a dead end in line with the stem), and a side branch of ``branch`` at
+    ``angle_deg`` from +x toward +y (manifold3d union; closed surface, no caps flagged).
+
+    Returns (vertices, faces, branch_tip): the tip (3,) [m] is on the branch axis 2 radii before its end.
+    """
+    import manifold3d as m3
+
+    def tube(p0, p1):
+        v, f, _ = swept_tube(np.linspace(p0, p1, 8), radius, sections)
+        return m3.Manifold(m3.Mesh(vert_properties=v.astype(np.float32), tri_verts=f.astype(np.uint32)))
+
+    fork = np.array([stem, 0.0, 0.0])
+    a = np.deg2rad(angle_deg)
+    d = np.array([np.cos(a), np.sin(a), 0.0])
+    u = tube(np.zeros(3), fork + np.array([pouch, 0.0, 0.0])) + tube(fork - 0.5 * radius * d, fork + branch * d)
+    mesh = u.to_mesh()
+    return (np.asarray(mesh.vert_properties[:, :3], float), np.asarray(mesh.tri_verts, np.int32),
+            fork + (branch - 2 * radius) * d)

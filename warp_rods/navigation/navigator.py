@@ -152,6 +152,7 @@ class Navigator:
             self.path, tip_length=spec.tip_length, tip_stiffness=spec.tip_modulus * sec.second_moments[0],
             tip_moment_per_field=spec.magnetization * sec.area, rod_radius=spec.radius, source=source,
             limits=limits, **(steering or {}))
+        self.controller.line_of_sight = self._line_of_sight
         self.junction = gw.tip_base_node
         self.increment = float(increment)
         lq = lumen.query(self.target[None])
@@ -199,6 +200,16 @@ class Navigator:
     @property
     def done(self) -> bool:
         return self.outcome != "running"
+
+    def _line_of_sight(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """True when the segment a → b [m] crosses no wall: its points, at most half a rod radius
+        apart, all lie farther than a quarter radius from the wall (a crossing between two of them
+        would put one within r/4 of it), by the insertion's wall check."""
+        r = self.spec.radius
+        n = max(2, int(math.ceil(float(np.linalg.norm(b - a)) / (0.5 * r))) + 1)
+        t = np.linspace(0.0, 1.0, n)[:, None]
+        g = self.insertion.wallcheck.clearance(a + t * (b - a), signed=False, reach=2.0 * r)
+        return bool(np.min(g) > -0.75 * r)
 
     def _apply_field(self, cmd: SteeringCommand) -> None:
         if self.source == "magnet":
@@ -334,7 +345,7 @@ class Navigator:
                 self._update_reach()
                 events.append(self._event("retry", attempt=self.retractions))
             return
-        verdict = self.controller.check(self.last_command, self.insertion.inserted)
+        verdict = self.controller.check(self.last_command, self.insertion.inserted, self.tip)
         if verdict is not None:
             events.append(self._event(verdict))
             if self.retractions >= self.max_retractions:

@@ -35,7 +35,10 @@ or the magnet workspace.
 
 Wrong-branch and stall detection (:meth:`SteeringController.check`): the tip has left the
 route's tube when its distance from the route exceeds the local lumen radius (the route's largest
-clearance over the last two lookaheads, plus the rod radius) plus ``off_route_margin``; progress has stalled when the
+clearance over the last two lookaheads, plus the rod radius) plus ``off_route_margin``; it is off
+the route when, in addition, a wall lies between it and its route point (``line_of_sight``) or it
+is beyond twice that tube (a tip in the wide lumen of a fork or pushed into a blind pouch there
+is not in another vessel: if it is stuck, the stall test catches it); progress has stalled when the
 tip's arc length advanced less than ``stall_fraction`` of the insertion over the last
 ``stall_window`` of insertion. Either asks the navigator to retract and retry with the next
 entry of :data:`RETRY_SCHEDULE` (lookahead and overshoot changed; the limits, ``max_field``
@@ -161,6 +164,8 @@ class SteeringController:
         limits: the :class:`~warp_rods.navigation.limits.SteeringLimits` (field bounds and slew,
             magnet workspace, damping); ``min_field``/``max_field`` read them.
         overshoot: φ/θ, the field angle over the wanted bend.
+        line_of_sight: ``f(tip, route_point) -> bool``, True when the straight segment between them
+            crosses no wall (the navigator passes its wall check); None: the tube test alone.
     """
 
     route: RoutePath
@@ -177,6 +182,7 @@ class SteeringController:
     stall_window: float = 0.02
     stall_fraction: float = 0.1
     attempt: int = 0
+    line_of_sight: object = None
     _s_tip: float = 0.0
     _s_junction: float = 0.0
     _history: list = field(default_factory=list)
@@ -356,8 +362,9 @@ class SteeringController:
         return cmd
 
     # -- supervision ---------------------------------------------------------------------------
-    def check(self, cmd: SteeringCommand, inserted: float) -> str | None:
-        """``None`` while on track; ``"off route"`` or ``"stalled"`` when the tip should be retracted."""
+    def check(self, cmd: SteeringCommand, inserted: float, tip=None) -> str | None:
+        """``None`` while on track; ``"off route"`` or ``"stalled"`` when the tip should be retracted.
+        ``tip`` (3,) [m]: the tip position, for :attr:`line_of_sight` (see the module docstring)."""
         # the lumen around the tip: the widest clearance over the last two lookaheads of route, so
         # that a tip still in a wide parent vessel at a branch's ostium is not yet "off the route"
         r = self.route
@@ -365,8 +372,16 @@ class SteeringController:
         hi = int(np.searchsorted(r.s, cmd.s_tip, side="right"))
         local = max(r.clearance_at(cmd.s_tip), float(np.max(r.clearance[lo:hi])) if hi > lo else 0.0)
         tube = local + self.rod_radius + self.off_route_margin
-        if cmd.tip_distance_from_route > tube and cmd.s_tip < self.route.length - 1e-9:
-            return "off route"
+        dist = cmd.tip_distance_from_route
+        if dist > tube and cmd.s_tip < self.route.length - 1e-9:
+            # beyond the tube: off the route unless the tip still sees its route point through the
+            # lumen (no wall between them) and lies within twice the tube — the wide, non-round
+            # lumen of a fork or a blind pouch at it, where the route's clearance (distance to the
+            # nearest wall) understates the vessel; a jammed tip there is caught as a stall below
+            sees = (self.line_of_sight is not None and tip is not None and dist <= 2.0 * tube
+                    and bool(self.line_of_sight(np.asarray(tip, float), r.point_at(cmd.s_tip))))
+            if not sees:
+                return "off route"
         self._history.append((inserted, cmd.s_tip))
         while len(self._history) > 2 and self._history[-1][0] - self._history[1][0] >= self.stall_window:
             self._history.pop(0)
