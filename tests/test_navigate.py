@@ -2,9 +2,8 @@
 
 References and tolerances:
 * discretisation: exact sums (the edge lengths add up to L to round-off) and the stated grading;
-* steering law: the closed form of the hard-magnetic elastica (analytic.elastica, eq. 41) — the
-  field the controller picks must bend a clamped tip by the wanted angle to 1e-6 rad (the
-  bisection's tolerance is far below);
+* steering law: the command's geometry (field in the plane of the bend, magnet on its field line);
+  what the commands do to the simulated tip is tests/test_steering_simulated.py;
 * physics: every node and edge sample of the rod stays inside the lumen (a float64 point query of
   the lumen, independent of the contact term and of the navigation's own check) after every
   increment, and the target is reached within the stated tolerance.
@@ -76,20 +75,6 @@ def _controller(route_points, **kw):
     return spec, SteeringController(RoutePath(route_points, np.full(len(route_points), 2e-3)),
                                     tip_length=spec.tip_length, tip_stiffness=spec.tip_modulus * sec.second_moments[0],
                                     tip_moment_per_field=spec.magnetization * sec.area, rod_radius=spec.radius, **kw)
-
-
-@pytest.mark.parametrize("theta_deg", [5.0, 20.0, 45.0, 80.0])
-def test_bend_field_matches_the_closed_form(theta_deg):
-    from analytic.elastica import tip_angle
-
-    spec, ctl = _controller(np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0]]))
-    theta = math.radians(theta_deg)
-    phi, b = ctl._bend_field(theta)
-    assert ctl.min_field <= b <= ctl.max_field
-    assert theta < phi <= math.radians(165.0)
-    load = spec.tip_load(b)
-    if b > ctl.min_field:  # the floor bends the tip a little more than asked, by design
-        assert abs(float(tip_angle(phi, load)) - theta) < 1e-6
 
 
 def test_command_turns_the_field_toward_the_route():

@@ -306,6 +306,32 @@ class Insertion:
         self.total_iterations += it
         return res, it
 
+    def hold(self) -> IncrementReport:
+        """Relax again at the current insertion (after a field change: the clamp stays where it
+        is); friction's reference is the current equilibrium. A relaxation that fails leaves the
+        state at that equilibrium, reported as not converged."""
+        t0 = time.perf_counter()
+        self.previous.assign(self.state)
+        if hasattr(self.control, "set_contact_reference"):
+            self.control.set_contact_reference(self.previous.x.numpy())
+        res, it = self._relax_to(self.inserted)
+        ok = bool(res.converged)
+        msg = ""
+        if not ok:
+            self.state.assign(self.previous)
+            msg = (f"relaxation {res.status[0]} holding at insertion {self.inserted * 1e3:.2f} mm "
+                   f"(residual {res.residual[0]:.3g} > tol {res.tolerance[0]:.3g})")
+        clear = self.clearance()
+        cmin = float(np.min(clear))
+        self._gmin = cmin
+        pen = max(0.0, -cmin)
+        self.worst_penetration = max(self.worst_penetration, pen)
+        self.min_clearance_seen = min(self.min_clearance_seen, cmin)
+        return IncrementReport(delta=0.0, applied=0.0, inserted=self.inserted, converged=ok,
+                               status="converged" if ok else str(res.status[0]), relaxes=1, iterations=it,
+                               min_clearance=cmin, max_penetration=pen, solve_time_s=time.perf_counter() - t0,
+                               message=msg)
+
     def advance(self, delta: float) -> IncrementReport:
         """Move the clamp by ``delta`` [m] (negative: retract) and relax; see the module docstring."""
         if not math.isfinite(delta):

@@ -254,14 +254,14 @@ class Navigator:
         if self.limits.closed_loop and prev is not None and converged:
             try:
                 if self.source == "uniform":
-                    jt, _ = tip_sensitivity(self.insertion, "uniform", self.field)
+                    jt, jx = tip_sensitivity(self.insertion, "uniform", self.field)
                 else:
                     d = float(np.linalg.norm(prev.magnet_position - x[-1]))
                     p = np.concatenate([prev.magnet_position, prev.magnet_axis])
-                    jt, _ = tip_sensitivity(self.insertion, "magnet", self.field, p, scale=d)
-                if not np.all(np.isfinite(jt)):
+                    jt, jx = tip_sensitivity(self.insertion, "magnet", self.field, p, scale=d)
+                if not (np.all(np.isfinite(jt)) and np.all(np.isfinite(jx))):
                     raise ValueError("non-finite tip sensitivity")
-                cmd = ctl.closed_loop(ff, x, prev, jt)
+                cmd = ctl.closed_loop(ff, x, prev, jt, jx)
             except ValueError as exc:  # a marginally stable equilibrium: the feedforward alone
                 self.sensitivity_failures += 1
                 self.events.append({"step": self.steps + 1, "event": "sensitivity unavailable", "message": str(exc)})

@@ -315,15 +315,24 @@ class SteeringController:
         return _unit(v)
 
     def closed_loop(self, ff: SteeringCommand, x: np.ndarray, previous: SteeringCommand,
-                    jt: np.ndarray) -> SteeringCommand:
+                    jt: np.ndarray, jx: np.ndarray | None = None) -> SteeringCommand:
         """The damped least-squares update of the applied control ``previous`` toward the desired
         heading (see :mod:`~warp_rods.navigation.closedloop`), ``jt`` the tip tangent's sensitivity
         at the current equilibrium (uniform: per tesla; magnet: position columns per standoff,
-        then the axis). ``ff``: this increment's closed-form command (the prior). Not yet limited."""
+        then the axis), ``jx`` the tip position's (same columns, m per unit): the desired heading
+        points from the tip to the aim point ρ ahead, so it turns by −(I − d dᵀ)·J_x/ρ when the
+        tip moves, and the heading error's Jacobian is J_t + (I − d dᵀ)·J_x/ρ (without it a tip
+        on a long free body, which moves as it turns, is over-corrected and oscillates).
+        ``ff``: this increment's closed-form command (the prior). Not yet limited."""
         x = np.asarray(x, float)
         lim = self.limits
         t = _unit(x[-1] - x[-2])
-        e, ang = heading_error(t, ff.desired_heading, math.radians(lim.max_heading_step_deg))
+        d = ff.desired_heading
+        e, ang = heading_error(t, d, math.radians(lim.max_heading_step_deg))
+        if jx is not None:
+            rho = float(np.linalg.norm(self.route.point_at(self._s_tip + self.lookahead) - x[-1]))
+            if rho > 1e-9:
+                jt = np.asarray(jt, float) + (np.eye(3) - np.outer(d, d)) @ np.asarray(jx, float) / rho
         cmd = SteeringCommand(**{k: getattr(ff, k) for k in ff.__dataclass_fields__})
         cmd.heading_error, cmd.mode = ang, "closed loop"
         if self.source == "uniform":
