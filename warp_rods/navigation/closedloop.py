@@ -40,13 +40,14 @@ def heading_error(t: np.ndarray, d: np.ndarray, max_angle: float) -> tuple[np.nd
 
 
 def tip_sensitivity(insertion, source: str, field, params: np.ndarray | None = None,
-                    scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+                    scale: float = 1.0, refresh: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """(J_t (3, P), J_x (3, P)): tip tangent and tip position sensitivities at the insertion's
     current (converged) equilibrium, from its solver's factor. ``source="uniform"``: P = 3 (per
     tesla). ``"magnet"``: ``params`` = (position (3) [m], unit axis (3)) of the dipole ``field``,
     P = 6, position columns per ``scale`` metres. Raises ``ValueError`` when the factor is not
     positive definite (a marginally stable equilibrium)."""
-    from ..design.sensitivity import equilibrium_sensitivity, field_parameter_columns, tip_jacobian, uniform_field_columns
+    from ..design.sensitivity import (equilibrium_sensitivity, field_parameter_columns, refactor, tip_jacobian,
+                                      uniform_field_columns)
 
     m, st, ctl = insertion.model, insertion.state, insertion.control
     if source == "uniform":
@@ -62,6 +63,11 @@ def tip_sensitivity(insertion, source: str, field, params: np.ndarray | None = N
         steps = np.array([1e-5 * scale] * 3 + [1e-5] * 3)
         cols = field_parameter_columns(m, st, ctl, set_params, p, steps)
         cols[:, :3] *= scale
+    if refresh:
+        # the plain Hessian at the equilibrium: the factor the solver's last iteration left may
+        # carry its Levenberg damping (a relaxation that ended on rejected, damped steps), which
+        # stiffens H and shrinks dq/dp
+        refactor(insertion.solver, st, ctl, insertion.terms)
     dq = equilibrium_sensitivity(insertion.solver, ctl, cols)
     jx, jt = tip_jacobian(m, st, dq)
     return jt, jx
