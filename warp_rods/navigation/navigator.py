@@ -145,6 +145,7 @@ class Navigator:
             self.path, tip_length=spec.tip_length, tip_stiffness=spec.tip_modulus * sec.second_moments[0],
             tip_moment_per_field=spec.magnetization * sec.area, rod_radius=spec.radius, source=source,
             limits=limits, **(steering or {}))
+        self.controller.line_of_sight = self._line_of_sight
         self.junction = gw.tip_base_node
         self.increment = float(increment)
         lq = lumen.query(self.target[None])
@@ -193,6 +194,16 @@ class Navigator:
     def done(self) -> bool:
         return self.outcome != "running"
 
+    def _line_of_sight(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """True when the segment a → b [m] crosses no wall: its points, at most half a rod radius
+        apart, all lie farther than a quarter radius from the wall (a crossing between two of them
+        would put one within r/4 of it), by the insertion's wall check."""
+        r = self.spec.radius
+        n = max(2, int(math.ceil(float(np.linalg.norm(b - a)) / (0.5 * r))) + 1)
+        t = np.linspace(0.0, 1.0, n)[:, None]
+        g = self.insertion.wallcheck.clearance(a + t * (b - a), signed=False, reach=2.0 * r)
+        return bool(np.min(g) > -0.75 * r)
+
     def _apply_field(self, cmd: SteeringCommand) -> None:
         if self.source == "magnet":
             self.field.set(moment=cmd.magnet_moment, position=cmd.magnet_position)
@@ -236,14 +247,14 @@ class Navigator:
         if self.limits.closed_loop and prev is not None and converged:
             try:
                 if self.source == "uniform":
-                    jt, _ = tip_sensitivity(self.insertion, "uniform", self.field)
+                    jt, jx = tip_sensitivity(self.insertion, "uniform", self.field)
                 else:
                     d = float(np.linalg.norm(prev.magnet_position - x[-1]))
                     p = np.concatenate([prev.magnet_position, prev.magnet_axis])
-                    jt, _ = tip_sensitivity(self.insertion, "magnet", self.field, p, scale=d)
-                if not np.all(np.isfinite(jt)):
+                    jt, jx = tip_sensitivity(self.insertion, "magnet", self.field, p, scale=d)
+                if not (np.all(np.isfinite(jt)) and np.all(np.isfinite(jx))):
                     raise ValueError("non-finite tip sensitivity")
-                cmd = ctl.closed_loop(ff, x, prev, jt)
+                cmd = ctl.closed_loop(ff, x, prev, jt, jx)
             except ValueError as exc:  # a marginally stable equilibrium: the feedforward alone
                 self.sensitivity_failures += 1
                 self.events.append({"step": self.steps + 1, "event": "sensitivity unavailable", "message": str(exc)})
@@ -327,7 +338,7 @@ class Navigator:
                 self._update_reach()
                 events.append(self._event("retry", attempt=self.retractions))
             return
-        verdict = self.controller.check(self.last_command, self.insertion.inserted)
+        verdict = self.controller.check(self.last_command, self.insertion.inserted, self.tip)
         if verdict is not None:
             events.append(self._event(verdict))
             if self.retractions >= self.max_retractions:
