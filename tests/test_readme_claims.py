@@ -155,7 +155,6 @@ def test_contact_validations_are_the_committed_benchmark():
     assert slide and all(f"{v:.1e}" == "1.5e+05" for v in slide), slide  # "slides ~1.5e5 ε in one increment"
 
 
-@pytest.mark.xfail(strict=True, reason=PROPOSED + ": it says 0.15 %, the JSON has 0.20 % (180°, μ = 0.3, N = 150)")
 def test_capstan_bound_is_the_committed_one():
     worst = max(abs(r["relative_error"]) for r in _results("contact_validation.json")["capstan"])
     _assert_in([f"within {100 * worst:.2f} % of e^{{μθ}}"], _readme(), "capstan bound")
@@ -212,17 +211,18 @@ def test_scene_defaults_the_readme_states():
     assert f"--increment-mm {navigate.MAX_INCREMENT_MM:.0f}" in text  # the user-mesh example uses the largest
 
 
-@pytest.mark.xfail(strict=True, reason=PROPOSED)
-def test_navigate_paragraph_says_retries_and_the_dipole():
-    """The controller's field is ≤ 30 mT but a retry goes up to MAX_RETRY_FIELD (40 mT), and
-    ``--source magnet`` places a point dipole with an N52 cylinder's moment, not a finite magnet."""
-    from warp_rods.navigation.steering import MAX_RETRY_FIELD
+def test_navigate_paragraph_states_the_limits_and_the_dipole():
+    """Every bound the controller may not exceed is one :class:`SteeringLimits` field (retries
+    included): the paragraph states the field bound, the per-increment rates, the magnet's
+    workspace, and that ``--source magnet`` places a point dipole (not a finite magnet)."""
+    from warp_rods.navigation.limits import SteeringLimits
 
-    _assert_in([f"{MAX_RETRY_FIELD * 1e3:.0f} mT", "point dipole"], _flat(_readme_raw().split("`scenes.steer` serves")[0]
-                                                                          .split("`scenes.navigate` plans")[1]), "navigate")
+    lim = SteeringLimits()
+    text = _flat(_readme_raw().split("`scenes.steer` serves")[0].split("`scenes.navigate` plans")[1])
+    _assert_in([f"{lim.max_field * 1e3:.0f} mT", f"{lim.max_field_step * 1e3:.0f} mT", f"{lim.max_turn_deg:.0f}°",
+                f"{lim.max_magnet_step * 1e3:.0f} mm", "point dipole"], text, "navigate")
 
 
-@pytest.mark.xfail(strict=True, reason=PROPOSED)
 def test_library_snippet_uses_the_corrected_magnetisation():
     """The snippet's rod is the paper's cantilever: M = 114 kA/m (Zhao et al. 2019), not the
     paper's misprinted 144 kA/m."""
