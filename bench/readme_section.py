@@ -1,10 +1,11 @@
-"""The README's "Performance" section, generated from the committed benchmark JSON.
+"""The README's "Performance" and "Navigation" sections, generated from the committed benchmark JSON.
 
-    python -m bench.readme_section            # print it
-    python -m bench.readme_section --write    # replace the section in README.md (only that section)
+    python -m bench.readme_section            # print them
+    python -m bench.readme_section --write    # replace those two sections in README.md (only them)
 
-Reads ``bench/results/error_vs_runtime.json``, ``scaling.json`` and, where present,
-``before_after.json`` and ``profile_step.json``; every number in the section comes from them.
+Performance reads ``bench/results/error_vs_runtime.json``, ``scaling.json`` and, where present,
+``before_after.json`` and ``profile_step.json``; Navigation reads ``navigation.json``
+(``python -m bench.navigation``). Every number in the sections comes from them.
 """
 
 from __future__ import annotations
@@ -153,6 +154,54 @@ def section() -> str:
     return "\n".join(_wrap(line) for line in out)
 
 
+def navigation_section() -> str:
+    """The Navigation section from ``bench/results/navigation.json``."""
+    from bench.navigation import anatomy_table
+
+    d = _load("navigation.json")
+    nav, ips, rob, an = d["default_navigation"], d["increments_per_second"], d["robustness"], d.get("anatomies")
+    m = d.get("machine", {})
+    load = m.get("load_average")
+    out = ["## Navigation (bench/navigation.py)", ""]
+    out.append(f"Measured on the same {m.get('cpu_count', 2)}-core CPU"
+               + (f" (load average {load[0]:.1f} at the end of the run)" if load else "")
+               + " with `python -m bench.navigation` (JSON and PNG in `bench/results/`; this section is "
+               "`python -m bench.readme_section --write` of that JSON). Increments per second are increments "
+               "over the navigation's wall time (solver, warm start, wall checks, controller).")
+    out += ["", "| what | target | measured |", "| --- | --- | --- |"]
+    out.append(f"| default navigation (`scenes.navigate --test --viewer null`: phantom seed 0, aneurysm, "
+               f"{nav['route_length_m'] * 1e3:.0f} mm route, {nav['segments']} edges) | ≤ {nav['target_s']:.0f} s | "
+               f"**{nav['wall_time_s']:.1f} s** navigating ({nav['steps']} increments, {nav['retractions']} retractions, "
+               f"{nav['iterations_per_step']:.1f} iterations per increment), {nav['total_time_s']:.1f} s with set-up |")
+    out.append(f"| increments per second, default (the same run) | ≥ 100 /s (issue 18) | "
+               f"**{nav['frames_per_second']:.0f} /s** |")
+    out.append(f"| increments per second, N = {ips['segments']} edges, every increment in contact "
+               f"({ips['contact_samples']} contact samples) | ≥ {ips['target_per_s']:.0f} /s | "
+               f"**{ips['increments_per_second']:.0f} /s** (median {ips['median_iterations']:.0f} iterations per "
+               f"increment, {ips['ms_per_iteration']:.1f} ms per iteration) |")
+    rows = rob["rows"]
+    seeds = sorted({r["seed"] for r in rows})
+    times = [r["time_s"] for r in rows]
+    retr = sum(int(r.get("retractions") or 0) for r in rows)
+    out.append(f"| robustness: phantoms of seeds {seeds[0]}–{seeds[-1]} (never used by the tests) × {{aneurysm, the "
+               f"farthest branch end}} | ≥ {rob['target_fraction'] * 100:.0f} % reached, none with a node outside | "
+               f"**{rob['reached']} / {rob['cases']} reached, {rob['cases_with_a_node_outside']} with a node outside** "
+               f"({retr} retractions in all; {min(times):.1f}–{max(times):.1f} s per case) |")
+    if an:
+        slow = [r for r in an["rows"] if (r.get("increments_per_s") or 0.0) < an["target_increments_per_s"]]
+        out.append(f"| real anatomies and user-style meshes (`--part anatomies`, below) | all reached, no sample "
+                   f"outside; ≥ {an['target_increments_per_s']:.0f} increments/s (issue 18) | **{an['reached']} / "
+                   f"{an['cases']} reached, {an['cases_with_a_sample_outside']} with a sample outside**; "
+                   f"{an['cases'] - len(slow)} / {an['cases']} at ≥ {an['target_increments_per_s']:.0f} /s |")
+        out += ["", "Each anatomy row is `python -m scenes.navigate --case NAME [--target T] --test --viewer null` "
+                "(cases in `warp_rods/navigation/cases.py`: the two real meshes of `shared/anatomies` — a closed "
+                "abdominal aorta in mm, cut open at its inlet, and an open carotid bifurcation in cm — and "
+                "generated user-style meshes: the phantom with capped ends, an arch open only at its descending "
+                "aorta in m, a coarse open aortic arch in mm):", "", anatomy_table(an["rows"])]
+    out.append("")
+    return "\n".join(_wrap(line) for line in out)
+
+
 def _wrap(line: str, width: int = 104) -> str:
     """Prose lines wrapped like the rest of the README; tables, headings, code and images as they are."""
     if len(line) <= width or line.startswith(("|", "#", "!", "`", "pip ", "python ")):
@@ -164,19 +213,21 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--write", action="store_true", help="replace the section in README.md")
     args = p.parse_args(argv)
-    text = section()
+    sections = {"Performance": section(), "Navigation": navigation_section()}
     if not args.write:
-        print(text)
+        print("\n".join(sections.values()))
         return 0
     path = os.path.join(ROOT, "README.md")
     with open(path, encoding="utf-8") as f:
         readme = f.read()
-    new, count = re.subn(r"## Performance\n.*?(?=\n## )", lambda _: text.rstrip("\n") + "\n", readme, flags=re.S)
-    if count != 1:
-        raise SystemExit("README.md has no single '## Performance' section followed by another '## ' section")
+    for name, text in sections.items():
+        readme, count = re.subn(r"## " + name + r"\b[^\n]*\n.*?(?=\n## )", lambda _: text.rstrip("\n") + "\n", readme,
+                                flags=re.S)
+        if count != 1:
+            raise SystemExit(f"README.md has no single '## {name}' section followed by another '## ' section")
     with open(path, "w", encoding="utf-8") as f:
-        f.write(new)
-    print(f"wrote the Performance section of {path}")
+        f.write(readme)
+    print(f"wrote the Performance and Navigation sections of {path}")
     return 0
 
 

@@ -71,39 +71,26 @@ def test_performance_section_is_the_generated_one():
     assert m.group(0).rstrip("\n") == generated, "README's Performance section differs from bench.readme_section"
 
 
-def test_navigation_table_is_the_committed_benchmark():
-    """The Navigation table (hand-written) against bench/results/navigation.json
-    (``python -m bench.navigation``): every number, formatted as printed."""
+def test_navigation_section_is_the_generated_one():
+    """The Navigation section is ``python -m bench.readme_section``'s, from bench/results/navigation.json
+    (``python -m bench.navigation``): catches a hand edit of a number or a re-run bench without ``--write``."""
+    from bench import readme_section
+
+    generated = readme_section.navigation_section().rstrip("\n")
+    m = re.search(r"## Navigation \(bench/navigation.py\)\n.*?(?=\n## )", _readme_raw(), flags=re.S)
+    assert m is not None, "README has no Navigation section followed by another section"
+    assert m.group(0).rstrip("\n") == generated, "README's Navigation section differs from bench.readme_section"
+
+
+def test_navigation_benchmark_holds_what_the_section_claims():
+    """The committed navigation.json itself: the default run reached with no sample outside and
+    exited 0, the rate row measured every increment in contact, every anatomy row ran the scene."""
     d = _results("navigation.json")
-    nav, ips, rob = d["default_navigation"], d["increments_per_second"], d["robustness"]
-    _assert_in([f"{nav['route_length_m'] * 1e3:.0f} mm route", f"{nav['segments']} edges",
-                f"≤ {nav['target_s']:.0f} s", f"**{nav['wall_time_s']:.1f} s** navigating",
-                f"({nav['steps']} increments, {nav['retractions']} retractions, "
-                f"{nav['iterations_per_step']:.1f} iterations per increment)",
-                f"{nav['total_time_s']:.1f} s with set-up"], _row("", "default navigation"), "default navigation")
+    nav, ips = d["default_navigation"], d["increments_per_second"]
     assert nav["reached"] and nav["max_penetration_m"] == 0.0 and nav["exit_code"] == 0
     assert ips["increments_in_contact"] == ips["increments"]  # "every increment in contact"
-    _assert_in([f"N = {ips['segments']} edges", f"({ips['contact_samples']} contact samples)",
-                f"≥ {ips['target_per_s']:.0f} /s", f"**{ips['increments_per_second']:.0f} /s**",
-                f"median {ips['median_iterations']:.0f} iterations per increment",
-                f"{ips['ms_per_iteration']:.1f} ms per iteration"], _row("", "increments per second"),
-               "increments per second")
-    rows = rob["rows"]
-    seeds = sorted({r["seed"] for r in rows})
-    times = [r["time_s"] for r in rows]
-    assert all(r["retractions"] == 0 for r in rows)  # "no retraction needed"
-    _assert_in([f"seeds {seeds[0]}–{seeds[-1]}", f"≥ {rob['target_fraction'] * 100:.0f} % reached",
-                f"**{rob['reached']} / {rob['cases']} reached, {rob['cases_with_a_node_outside']} with a node outside**",
-                f"{min(times):.1f}–{max(times):.1f} s per case"], _row("", "robustness"), "robustness")
-
-
-@pytest.mark.xfail(strict=True, reason=PROPOSED)
-def test_navigation_table_states_the_default_rate():
-    """The 36 increments/s are measured with a 179-edge wire in contact; the default scene runs
-    at the rate navigation.json's default_navigation records (~21 /s): the README must say both."""
-    nav = _results("navigation.json")["default_navigation"]
-    _assert_in([f"**{nav['frames_per_second']:.0f} /s**"], _row("", "increments per second, default"),
-               "default rate")
+    for row in d["anatomies"]["rows"]:
+        assert row["outcome"] != "error", row
 
 
 def test_contact_cost_paragraph_is_the_committed_benchmark():

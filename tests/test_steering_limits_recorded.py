@@ -113,7 +113,9 @@ def test_magnet_sensitivity_includes_the_gradient_force():
     lumen = make_lumen(v, f, cap)
     inlet = min(lumen.openings, key=lambda o: np.linalg.norm(o.center))
     route = SimpleNamespace(points=c, clearance=np.full(len(c), 6e-3), min_clearance=6e-3, length=0.06)
-    nav = Navigator(GuidewireSpec(length=0.06, max_edge=3e-3), lumen, inlet, route, c[-1], source="magnet", force_tolerance=1e-6)
+    nav = Navigator(GuidewireSpec(length=0.06, max_edge=3e-3), lumen, inlet, route, c[-1], source="magnet", force_tolerance=1e-6,
+                    friction=0.0)  # frictionless: with friction the relaxed response is path dependent
+    # (stick or slip at the sheath), which central differences of two relaxations do not linearise
     ins = nav.insertion
     mag = [t for t in ins.terms if isinstance(t, MagneticTerm)]
     assert mag and mag[0].gradient_force is not False and nav.field.has_gradient

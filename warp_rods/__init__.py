@@ -5,7 +5,7 @@ Model / State / Control / Solver::
     import warp_rods as wr
     b = wr.RodBuilder()
     b.add_rod(length=0.0246, segments=100, section=wr.CircularSection(0.4e-3),
-              youngs_modulus=909e3, magnetization=(0, 0, 144e3))
+              youngs_modulus=909e3, magnetization=(0, 0, 114e3))
     model = b.finalize("cpu")
     state = model.state()
     control = model.control(wr.UniformField([0.0, 0.01, 0.0], model.rod_count, model.device))

@@ -7,7 +7,8 @@
 * **inserting**: the controller sets the field from the current shape — the closed-form
   feedforward, then (once an equilibrium has converged) the closed-loop update from the tip's
   sensitivity, within the :class:`~warp_rods.navigation.limits.SteeringLimits` — and the clamp
-  advances by ``increment``; the target is **reached** when the tip's arc length along the route
+  advances by ``increment`` (the last increments by the arc length left to the target, pulled
+  back if the tip is past it); the target is **reached** when the tip's arc length along the route
   is within ``reach_tolerance`` (default 2 mm) of the target's and the tip is inside the target's
   vessel (:mod:`~warp_rods.navigation.reach`: a tip in a neighbouring vessel near the target is
   not there);
@@ -262,6 +263,17 @@ class Navigator:
             cmd = self.command_hook(self, cmd) or cmd
         return ctl.limit(cmd, prev, x)
 
+    def _approach(self) -> float:
+        """This inserting increment [m]: ``increment``, or, where the target lies closer along the
+        route than one increment (or the tip is past it), the signed remaining arc length, so that
+        the tip lands on the target rather than stepping over the ±``reach_tolerance`` window (5 mm
+        increments passed a 4 mm window), never shorter than half the tolerance."""
+        r = self.reach
+        remaining = r.s_target - r.s_tip
+        if not r.inside or abs(remaining) >= self.increment:
+            return self.increment
+        return math.copysign(max(abs(remaining), 0.5 * self.reach_tolerance), remaining)
+
     def _apply(self, cmd: SteeringCommand) -> None:
         self._apply_field(cmd)
         self.applied = cmd
@@ -285,7 +297,7 @@ class Navigator:
             cmd = self._command(x)
             self.last_command = cmd
             self._apply(cmd)
-            d = -min(self.increment, self._retract_left) if self.mode == "retracting" else self.increment
+            d = -min(self.increment, self._retract_left) if self.mode == "retracting" else self._approach()
         else:
             d = self.increment if delta is None else float(delta)
         report = self.insertion.advance(d)
@@ -360,8 +372,10 @@ class Navigator:
 
     def _fail(self, outcome: str, reason: str) -> None:
         self.outcome = outcome
-        self.message = (f"{reason}; furthest point reached: {self.furthest_s * 1e3:.1f} mm of the "
-                        f"{self.path.length * 1e3:.1f} mm route")
+        past = self.furthest_s - self.reach.s_target
+        where = (f"{past * 1e3:.1f} mm past the target" if past > self.reach_tolerance else
+                 f"{self.furthest_s * 1e3:.1f} mm of the {self.path.length * 1e3:.1f} mm route")
+        self.message = f"{reason}; furthest point reached: {where}"
 
     def run(self, max_steps: int | None = None, *, progress: bool = False, callback=None) -> NavigationResult:
         """Step automatically until done (or ``max_steps``); ``callback(navigator)`` after each step."""

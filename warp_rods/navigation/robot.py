@@ -5,11 +5,13 @@ Defaults and their sources (SI units):
 * **Diameter 0.6 mm** (radius 0.3 mm): Kim, Parada, Liu & Zhao, "Ferromagnetic soft continuum
   robots", Sci. Robot. 4, eaax7329 (2019) — submillimetre robots of a few hundred µm diameter, a
   hydrogel skin on a polymer body with dispersed NdFeB microparticles.
-* **Magnetised tip: 5 mm long, remanent magnetisation 144 kA/m along the axis, Young's modulus
+* **Magnetised tip: 5 mm long, remanent magnetisation 114 kA/m along the axis, Young's modulus
   909 kPa**: the NdFeB–elastomer composite of the same group (Wang, Kim, Guo & Zhao, the
-  hard-magnetic elastica this project implements, Sec. 3.1: G = 303 kPa, E = 3G, M = 144 kA/m;
+  hard-magnetic elastica this project implements, Sec. 3.1: G = 303 kPa, E = 3G; the paper prints
+  M = 144 kA/m, a typo for 114 kA/m: Zhao et al., JMPS 2019, whose samples it uses, print
+  |B_r| = 0.143 T, i.e. M = B_r/μ0 = 114 kA/m, which gives the paper's 3.9 mT buckling field;
   Kim et al. 2019 report magnetisations of order 100 kA/m and steer with fields of tens of mT).
-  In 20 mT the tip's load Λ = M·B·A·L_tip²/(E·I) = 4·M·B·L_tip²/(E·r²) ≈ 3.5: a bend of several
+  In 20 mT the tip's load Λ = M·B·A·L_tip²/(E·I) = 4·M·B·L_tip²/(E·r²) ≈ 2.8: a bend of several
   tens of degrees, enough to pick a branch.
 * **Body: effective Young's modulus 100 MPa** over the full 0.6 mm section (E·I ≈ 6.4e-7 N·m²),
   the bending stiffness of a ≈ 0.12 mm nitinol core (E ≈ 60 GPa) inside the polymer: a body much
@@ -43,7 +45,7 @@ DEFAULT_TIP_LENGTH = 5.0e-3  # m
 DEFAULT_TIP_MODULUS = 909e3  # Pa
 DEFAULT_BODY_MODULUS = 100e6  # Pa (effective, nitinol-cored body)
 DEFAULT_DISTAL_MODULUS = 20e6  # Pa (the tapered distal body)
-DEFAULT_MAGNETIZATION = 144e3  # A/m, axial, tip only
+DEFAULT_MAGNETIZATION = 114e3  # A/m, axial, tip only (Zhao et al. 2019: |B_r| = 0.143 T)
 
 
 @dataclass(frozen=True)

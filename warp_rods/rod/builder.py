@@ -104,7 +104,7 @@ class RodBuilder:
 
         builder = RodBuilder()
         builder.add_rod(length=0.0246, segments=100, section=CircularSection(0.4e-3),
-                        youngs_modulus=909e3, magnetization=(0.0, 0.0, 144e3))
+                        youngs_modulus=909e3, magnetization=(0.0, 0.0, 114e3))
         model = builder.finalize(device="cpu")
     """
 
