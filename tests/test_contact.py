@@ -138,14 +138,45 @@ def test_hessian_at_a_convex_edge_drops_only_a_negative_semidefinite_curvature_t
     assert np.min(np.linalg.eigvalsh(diff)) < -1e-3 * np.max(np.abs(h))  # the curvature term is there
 
 
-def test_rod_in_tube_under_gravity_normal_force_equals_weight():
-    """Validation 1: a free rod lying in a straight horizontal closed tube (radius 2 mm, 48-gon)
-    under gravity. At equilibrium the wall's normal forces balance the weight exactly: Σ F_n = m g
-    to 1e-6 relative (the solver tolerance 1e-8 on forces/(E·I/L²) bounds the imbalance at
-    ~1e-8·E·I/L²·N ≈ 4e-10 N = 1.4e-6·mg... measured 3e-11); no sample outside (penetration 0 ≤ 1 % r)."""
+def graded_tube(sections, rings, radius=2e-3, x0=-0.01, x1=L + 0.01):
+    """Straight closed tube along x (the ends are openings) turned by half a side about its axis, so
+    that the middle of a FACE strip is at the bottom (z = −radius·cos(π/n)), with its rings graded
+    along it (x = x0 + (x1 − x0) u^1.6: ring spacing from ~0.1× to 1.6× the mean), so that a rod
+    lying along the bottom crosses ring edges and diagonals at positions that vary along it."""
+    t = tube(radius, x0, x1, sections=sections, rings=rings)
+    v = t.vertices.copy()
+    c, s = math.cos(math.pi / sections), math.sin(math.pi / sections)
+    v[:, 1], v[:, 2] = c * v[:, 1] - s * v[:, 2], s * v[:, 1] + c * v[:, 2]
+    v[:, 0] = x0 + (x1 - x0) * ((v[:, 0] - x0) / (x1 - x0)) ** 1.6
+    return Lumen.from_arrays(v, t.faces, cap_faces=t.cap_faces)
+
+
+def barrier_gap_for_load(load, dhat, kappa):
+    """The gap g in (0, ĝ) with −b'(g) = load [N/m] (b the barrier of the contact term), by bisection."""
+    lo, hi = 1e-12 * dhat, dhat
+    for _ in range(200):
+        g = 0.5 * (lo + hi)
+        db = -kappa * (2.0 * (g - dhat) * math.log(g / dhat) + (g - dhat) ** 2 / g)
+        lo, hi = (g, hi) if -db > load else (lo, g)
+    return 0.5 * (lo + hi)
+
+
+@pytest.mark.parametrize("sections, rings", [(32, 23), (96, 71)])
+def test_rod_in_tube_under_gravity_normal_force_equals_weight(sections, rings):
+    """Validation 1: a free rod lying in a straight horizontal closed tube (radius 2 mm; a coarse
+    32-gon with 23 graded rings and a fine 96-gon with 71, a face strip at the bottom) under gravity.
+    Equilibrium alone: Σ F_n = m g (1e-6 relative) for ANY barrier. What depends on the barrier
+    being the barrier of the DISTANCE: the rod lies on the bottom strip (in its face region, the
+    neighbouring strips' nearest points on the shared creases, whose edge terms cancel them), so
+    every sample has the same gap g* with −b'(g*)·Σw_i = m g (Σw_i = L) and every node carries its
+    own weight, F_n,i = m_i g, whatever triangle, ring edge or diagonal is under it, on both tubes.
+    Would catch: a barrier that counts the mesh (the face sum, edge/vertex weights set to 0: gaps off
+    by 2 % and 4 %, node forces by 35 % and 13 % on the 32- and 96-gon; measured) or a wrong edge
+    weight. Tolerance 1e-6 relative on the gaps and node forces: solver round-off (tolerance 1e-10
+    on the scaled residual; measured 3e-10 on the gaps, 4e-9 on the node forces); no sample outside
+    (penetration 0 ≤ 1 % r)."""
     model = rod_model(50, base=(0.0, 0.0, -1.0e-3), clamped=False, gravity=(0.0, 0.0, -9.81))
-    t = tube(2e-3, -0.01, L + 0.01, sections=48, rings=60)
-    lumen = Lumen.from_arrays(t.vertices, t.faces, cap_faces=t.cap_faces)  # the ends are openings (caps)
+    lumen = graded_tube(sections, rings)
     state, control = model.state(), model.control()
     terms = default_terms(model, control, lumen=lumen)
     contact = terms[-1]
@@ -153,11 +184,19 @@ def test_rod_in_tube_under_gravity_normal_force_equals_weight():
     result = wr.SolverImplicit(model, terms, tolerance=1e-10, max_iterations=300).relax(state, control)
     assert result.converged, result.summary()
     fn, ff = contact.contact_forces(model, state, control)
-    weight = float(model.node_mass.numpy().sum()) * 9.81
+    node_weight = model.node_mass.numpy() * 9.81
+    weight = float(node_weight.sum())
     total = fn.sum(axis=0)
     assert abs(total[2] / weight - 1.0) < 1e-6
     assert np.max(np.abs(total[:2])) < 1e-6 * weight
     assert np.all(ff == 0.0)
+    # the barrier of the distance: the gap of the rod's own line load at every node, each node its own weight
+    sum_w = float(contact.sample_w.numpy().sum())
+    assert abs(sum_w / L - 1.0) < 1e-12
+    g_star = barrier_gap_for_load(weight / sum_w, contact.dhat_np[0], contact.kappa_np[0])
+    gap = state.x.numpy()[:, 2] + 2e-3 * math.cos(math.pi / sections) - R
+    np.testing.assert_allclose(gap, g_star, rtol=1e-6)
+    np.testing.assert_allclose(fn[:, 2], node_weight, rtol=1e-6)
     assert contact.max_penetration(model, state) <= 0.01 * R
     assert contact.min_clearance(model, state) > 0.0
     assert contact.active_contacts(model, state) >= 50

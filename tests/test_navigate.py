@@ -173,7 +173,19 @@ def test_open_aortic_arch_in_mm_from_the_iliac_to_a_carotid(tmp_path):
 
 
 def test_largest_increment_does_not_tunnel():
-    """Increments of the largest offered size (5 mm) into the phantom: no sample ever outside."""
+    """20 increments of the largest offered size (5 mm) into the phantom: 20 → 70 mm inserted,
+    through its bends to the aneurysm, with the navigator's retract-and-retry near the target (steps
+    of −5 mm), in contact most of the way (≥ 10 increments end with a sample inside ĝ).
+    Would catch: a sample of the rod ending across the wall (tunnelled) after any increment, which
+    the old check (4 points per 3 mm edge, 0.75 mm > 2r apart, 6 increments: 25 mm, barely touching)
+    could not see. Independent check (tests/_brute_inside.py): ``lumen.query``, the navigator's
+    ``WallCheck`` and the contact term share one clearance routine (``_query.wall_clearance``), so the
+    reference is a numpy brute-force point–triangle distance at points ≤ r/2 apart along every edge
+    plus the winding number of node 0: a centreline crossing a wall anywhere would put a check point
+    within r/2 of it (clearance ≤ −r/2). Tolerance: the contact term keeps g > 0 only at its own
+    samples (19 per edge); between them the sampling rule lets the surface dip by δ = 1 % r at a
+    convex wall of radius ≥ 1 mm, so the check points must clear −δ (measured: ≥ +5e-5 m)."""
+    from _brute_inside import BruteWall
     from warp_rods.navigation.cases import phantom_case, plan
     from warp_rods.navigation.navigator import Navigator
 
@@ -181,16 +193,25 @@ def test_largest_increment_does_not_tunnel():
     route = plan(case, 0.3e-3)
     spec = GuidewireSpec(length=1.2 * route.length + 0.02, max_edge=3e-3)
     nav = Navigator(spec, case.lumen, case.inlet, route, case.target, increment=scene.MAX_INCREMENT_MM * 1e-3)
-    lumen = nav.insertion.lumen
-    for _ in range(6):
+    ins = nav.insertion
+    wall = BruteWall(ins.lumen.vertices, ins.lumen.faces)  # the sheathed, closed surface (caps included)
+    dhat = float(ins.contact.dhat_np[0])
+    delta = ins.contact.depth_fraction * spec.radius
+    in_contact, deepest, retracted = 0, 0.0, False
+    for _ in range(20):
+        before = ins.inserted
         rep = nav.step()
         if rep is None:
             break
         assert rep.converged, rep.message
         assert rep.max_penetration == 0.0
-        inside, clear = _inside_everywhere(lumen, nav.insertion.positions, spec.radius)
-        assert inside and clear > -1e-9, clear
-    assert nav.insertion.inserted >= 0.02
+        retracted |= ins.inserted < before - 1e-9
+        deepest = max(deepest, ins.inserted)
+        inside, clear = wall.rod_inside(ins.positions, spec.radius)
+        assert inside and clear > -delta, (nav.steps, ins.inserted, clear)
+        in_contact += clear < dhat
+    assert deepest >= 0.06 and in_contact >= 10, (deepest, in_contact)
+    assert retracted  # the -5 mm increments of the retract-and-retry were checked too
 
 
 def test_magnet_source_steers_with_the_dipole_on_its_axis():
