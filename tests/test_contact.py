@@ -9,7 +9,7 @@ import pytest
 import warp as wp
 
 import warp_rods as wr
-from _contact_meshes import box, tube
+from _contact_meshes import MeshLumen, box, floor, tube
 from warp_rods.rod.builder import DEFAULT_BASE_FRAME
 from warp_rods.terms import Assembly, default_terms
 from warp_rods.terms.contact import ContactTerm
@@ -384,17 +384,30 @@ def test_rod_through_an_opening_is_inside():
 def test_line_load_sets_the_gap_of_that_load():
     """``line_load=q``: a uniform line load q on a rod lying on a flat floor is held at g = ĝ/2
     (κ = q/((ln 2 + ½) ĝ)). A free rod under gravity q = ρ A g stays straight on the floor, so every
-    sample has the same gap g with −b'(g) Σ w_i = q L (Σ w_i = L): g = ĝ/2 to 1e-6 relative
-    (solver tolerance)."""
-    floor = -0.002
-    model = rod_model(20, base=(0.0, 0.0, floor + R + 3e-5), clamped=False, gravity=(0.0, 0.0, -9.81))
+    sample has the same gap g with −b'(g) Σ w_i = q L (Σ w_i = L): g = ĝ/2 at every node to 1e-6
+    relative (solver round-off at tolerance 1e-10; measured 3e-10). The floor is a fine grid
+    (0.3 mm cells, two triangles each, diagonals alternating: vertex valences 4 and 8) turned by 17°
+    in its plane, so the rod's 141 samples lie over faces, edges and vertices at arbitrary places,
+    and node 10 exactly over a valence-8 vertex. Would catch: any counting of the triangulation
+    (the face sum gives up to 8 b(d) over a vertex, 2 b(d) near an edge: measured gaps 29–31 % too
+    large at every node) or a missing or wrong edge or vertex weight; the old floor had one triangle under the rod."""
+    z0 = -0.002
+    n = 20
+    model = rod_model(n, base=(0.0, 0.0, z0 + R + 3e-5), clamped=False, gravity=(0.0, 0.0, -9.81))
     q = float(model.node_mass.numpy().sum()) * 9.81 / L
-    lumen = box([-0.005, -0.003, floor], [0.03, 0.04, 0.004])
+    h, centre = 3e-4, np.array([10 * L / n, 0.0])  # node 10 at (12.3 mm, 0): the grid vertex (0, 0) below it
+    f = floor(-60 * h, 60 * h, -40 * h, 40 * h, 120, 80, z=z0)  # vertex (60, 40): i + j even, valence 8
+    c, s = math.cos(math.radians(17.0)), math.sin(math.radians(17.0))
+    v = f.vertices.copy()
+    v[:, :2] = v[:, :2] @ np.array([[c, s], [-s, c]]) + centre
+    lumen = MeshLumen(v, f.faces)
     term = ContactTerm(lumen, line_load=q, friction=0.2)  # friction holds the free rod in place
     state, control = model.state(), model.control()
     result = wr.SolverImplicit(model, [*default_terms(model, control), term], tolerance=1e-10).relax(state, control)
     assert result.converged, result.summary()
-    gap = state.x.numpy()[:, 2] - floor - R
+    x = state.x.numpy()
+    assert np.min(np.linalg.norm(v[:, :2] - x[10, :2], axis=1)) < 1e-9 * L  # node 10 over a vertex
+    gap = x[:, 2] - z0 - R
     np.testing.assert_allclose(gap, 0.5 * term.dhat_np[0], rtol=1e-6)
     with pytest.raises(ValueError, match="not both"):
         ContactTerm(lumen, line_load=q, stiffness=1.0)
