@@ -172,6 +172,37 @@ def test_open_aortic_arch_in_mm_from_the_iliac_to_a_carotid(tmp_path):
     assert inside and clear > -1e-9, clear
 
 
+def test_brute_force_inside_check_sees_an_edge_through_a_thin_septum():
+    """The independent check of the navigation tests (tests/_brute_inside.py) against a known
+    answer: a U-shaped lumen (a box with a 0.2 mm slot cut in from one end: two legs behind a thin
+    septum, y = 1.0–1.2 mm) and a 4 mm edge (r = 0.3 mm) across the slot from one leg into the
+    other. The old check (4 points per edge, 1 mm apart here) has no point within 0.4 mm of the slot
+    and passes it (clearance +0.1 mm: what it could not see); the brute-force check (points ≤ r/2
+    apart) has one in the slot (clearance ≤ 0.1 mm − r). On a rod clear of the slot its distances
+    equal ``lumen.query``'s to 1e-12 m (both float64 point–triangle distances)."""
+    import manifold3d as m3
+    from _brute_inside import BruteWall, check_points
+    from warp_rods.vessels import Lumen
+
+    def cube(lo, hi):
+        return m3.Manifold.cube(np.subtract(hi, lo).tolist()).translate(list(lo))
+
+    r = 0.3e-3
+    u = (cube([-0.015, -0.008, -0.008], [0.035, 0.015, 0.008]) - cube([5e-3, 1e-3, -0.009], [0.04, 1.2e-3, 0.009]))
+    mesh = u.to_mesh()
+    lumen = Lumen.from_arrays(np.asarray(mesh.vert_properties[:, :3], float), np.asarray(mesh.tri_verts, np.int32))
+    wall = BruteWall(lumen.vertices, lumen.faces)
+    through = np.array([[0.010, -4.4e-3, 0.0], [0.010, -1.4e-3, 0.0], [0.010, 2.6e-3, 0.0], [0.010, 5.6e-3, 0.0]])
+    inside_old, clear_old = _inside_everywhere(lumen, through, r)
+    assert inside_old and clear_old > 0.09e-3  # blind
+    inside, clear = wall.rod_inside(through, r)
+    assert not inside and clear <= 0.1e-3 - r  # a point in the slot is within 0.1 mm of a face
+    clear_rod = np.array([[0.0, -2e-3, 1e-3], [0.004, -1.5e-3, 2e-3], [0.012, -0.5e-3, 3e-3], [0.02, 0.4e-3, 1e-3]])
+    pts = check_points(clear_rod, r)
+    np.testing.assert_allclose(wall.distance(pts, 1.0), np.abs(lumen.query(pts).clearance), rtol=0, atol=1e-12)
+    assert wall.rod_inside(clear_rod, r)[0]
+
+
 def test_largest_increment_does_not_tunnel():
     """20 increments of the largest offered size (5 mm) into the phantom: 20 → 70 mm inserted,
     through its bends to the aneurysm, with the navigator's retract-and-retry near the target (steps
