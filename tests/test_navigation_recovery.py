@@ -165,3 +165,88 @@ def test_unrecovered_run_ends_with_the_reason_and_the_furthest_point(y_case, tmp
     assert math.isclose(data["furthest_arc_length_m"], res.furthest_s, rel_tol=1e-12)
     assert data["retractions"] == 1
     assert [e["event"] for e in data["retraction_events"]].count("retract") == 1
+
+
+def _bend_centerline(bend_radius=0.008):
+    """12 mm straight along +x, a 90° arc of ``bend_radius`` towards +y, 30 mm straight along +y [m]."""
+    s1 = np.linspace(0.0, 0.012, 13)[:-1]
+    phi = np.linspace(0.0, np.pi / 2, 40)
+    s2 = np.linspace(0.0, 0.03, 31)[1:]
+    return np.concatenate([np.column_stack([s1, 0 * s1, 0 * s1]),
+                           np.column_stack([0.012 + bend_radius * np.sin(phi), bend_radius * (1 - np.cos(phi)), 0 * phi]),
+                           np.column_stack([0.012 + bend_radius + 0 * s2, bend_radius + s2, 0 * s2])])
+
+
+def _arc_length(polyline, p):
+    """Arc length along ``polyline`` of the point of it nearest to p [m]."""
+    seg = np.diff(polyline, axis=0)
+    ln = np.linalg.norm(seg, axis=1)
+    t = np.clip(np.einsum("ij,ij->i", p - polyline[:-1], seg) / ln**2, 0.0, 1.0)
+    k = int(np.argmin(np.linalg.norm(polyline[:-1] + t[:, None] * seg - p, axis=1)))
+    return float(np.concatenate([[0.0], np.cumsum(ln)])[k] + t[k] * ln[k])
+
+
+def test_insertion_retracts_by_a_negative_increment_and_reinserts_to_the_same_state():
+    """``Insertion.advance(-d)`` at the insertion level (no navigator): a wire (r = 0.3 mm, μ = 0.05)
+    pushed 45 mm in 5 mm increments through a 90° bend (tube radius 2 mm, bend radius 8 mm, no
+    field: it rides the bend's outer wall), then pulled back d = 25 mm in ONE increment (its tip from
+    past the bend back to the bend's start) and pushed in again, 5 × 5 mm.
+    Would catch: a retraction that does not move the clamp back by exactly d (inserted length and
+    node 0 to 1e-14 m: the same float arithmetic, a few ulps), that leaves the tip in place or moves
+    it by the wrong amount (its arc length along the tube drops by d plus at most the bend's path
+    difference between outer and inner wall, π(R − r) = 5.3 mm: the pulled wire cuts the inside of
+    the bend; measured d + 1.3 mm), a retracted rod outside the wall (the numpy brute-force check
+    of tests/_brute_inside.py, points ≤ r/2 apart; −δ = −1 % r for the surface between contact
+    samples, measured +2.2e-5 m), an unconverged state, a retraction past the start position (it
+    stops at 0), or a re-insertion that does not return. Tolerance of the return, 1 µm on every
+    node: friction makes the equilibrium path dependent only through samples that stick (slip
+    below ε = 1e-3 r = 0.3 µm, the smoothed Coulomb law's creep); re-inserted, every sample slides
+    forward again by millimetres, so the friction force is again the saturated μλ in the same
+    direction as on the way in and the rod returns to the same sliding equilibrium (measured
+    1e-16 m); 1 µm = 3ε still admits a stuck sample's creep."""
+    from _brute_inside import BruteWall
+    from _route_meshes import swept_tube
+    from warp_rods.navigation.cases import user_case
+    from warp_rods.navigation.insertion import Insertion
+    from warp_rods.navigation.robot import GuidewireSpec
+
+    c = _bend_centerline()
+    v, f, cap = swept_tube(c, RADIUS, sections=32)
+    case = user_case("bend", units="m", inlet=(0.0, 0.0, 0.0), lumen=make_lumen(v, f, cap), target=(0.02, 0.03, 0.0))
+    spec = GuidewireSpec(length=0.08, max_edge=3e-3)
+    ins = Insertion(spec, case.lumen, case.inlet, field=None)
+    wall = BruteWall(ins.lumen.vertices, ins.lumen.faces)  # the sheathed, closed surface
+    delta = ins.contact.depth_fraction * spec.radius
+    for _ in range(9):
+        assert ins.advance(5e-3).converged
+    x_in, inserted = ins.positions, ins.inserted
+    s_in = _arc_length(c, x_in[-1])
+    assert s_in > 0.012 + 0.5 * np.pi * 0.008 + 0.01  # the tip 10 mm past the bend
+
+    d = 0.025
+    rep = ins.advance(-d)
+    x = ins.positions
+    assert rep.converged and rep.status == "converged", rep.message
+    assert rep.delta == -d and abs(rep.applied + d) <= 1e-14 and abs(rep.inserted - (inserted - d)) <= 1e-14
+    np.testing.assert_allclose(x[0] - x_in[0], -d * ins.axis, rtol=0, atol=1e-14)  # the clamp moved back d
+    np.testing.assert_allclose(x[0], ins.base_start + ins.inserted * ins.axis, rtol=0, atol=1e-14)
+    pulled = s_in - _arc_length(c, x[-1])
+    assert d - 1e-4 <= pulled <= d + np.pi * (RADIUS - spec.radius), pulled
+    assert rep.max_penetration == 0.0
+    inside, clear = wall.rod_inside(x, spec.radius)
+    assert inside and clear > -delta, clear
+
+    for _ in range(5):
+        rep = ins.advance(5e-3)
+        assert rep.converged, rep.message
+    assert abs(ins.inserted - inserted) <= 1e-14
+    np.testing.assert_allclose(ins.positions, x_in, rtol=0, atol=1e-6)  # back to the same equilibrium
+    assert wall.rod_inside(ins.positions, spec.radius)[0]
+
+    # pulled back further than it is in: the clamp stops at its start position
+    before = ins.inserted
+    rep = ins.advance(-(before + 5e-3))
+    assert rep.converged and rep.inserted == 0.0 and abs(rep.applied + before) <= 1e-14
+    np.testing.assert_allclose(ins.positions[0], ins.base_start, rtol=0, atol=1e-14)
+    inside, clear = wall.rod_inside(ins.positions, spec.radius)
+    assert inside and clear > -delta, clear
