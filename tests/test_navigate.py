@@ -204,9 +204,10 @@ def test_brute_force_inside_check_sees_an_edge_through_a_thin_septum():
 
 
 def test_largest_increment_does_not_tunnel():
-    """20 increments of the largest offered size (5 mm) into the phantom: 20 → 70 mm inserted,
+    """20 increments of the largest offered size (5 mm) into the phantom: up to 70 mm inserted,
     through its bends to the aneurysm, with the navigator's retract-and-retry near the target (steps
-    of −5 mm), in contact most of the way (≥ 10 increments end with a sample inside ĝ).
+    of −5 mm), in contact most of the way (≥ 10 increments end with a check point inside ĝ;
+    measured 16).
     Would catch: a sample of the rod ending across the wall (tunnelled) after any increment, which
     the old check (4 points per 3 mm edge, 0.75 mm > 2r apart, 6 increments: 25 mm, barely touching)
     could not see. Independent check (tests/_brute_inside.py): ``lumen.query``, the navigator's
