@@ -172,8 +172,52 @@ def test_open_aortic_arch_in_mm_from_the_iliac_to_a_carotid(tmp_path):
     assert inside and clear > -1e-9, clear
 
 
+def test_brute_force_inside_check_sees_an_edge_through_a_thin_septum():
+    """The independent check of the navigation tests (tests/_brute_inside.py) against a known
+    answer: a U-shaped lumen (a box with a 0.2 mm slot cut in from one end: two legs behind a thin
+    septum, y = 1.0–1.2 mm) and a 4 mm edge (r = 0.3 mm) across the slot from one leg into the
+    other. The old check (4 points per edge, 1 mm apart here) has no point within 0.4 mm of the slot
+    and passes it (clearance +0.1 mm: what it could not see); the brute-force check (points ≤ r/2
+    apart) has one in the slot (clearance ≤ 0.1 mm − r). On a rod clear of the slot its distances
+    equal ``lumen.query``'s to 1e-12 m (both float64 point–triangle distances)."""
+    import manifold3d as m3
+    from _brute_inside import BruteWall, check_points
+    from warp_rods.vessels import Lumen
+
+    def cube(lo, hi):
+        return m3.Manifold.cube(np.subtract(hi, lo).tolist()).translate(list(lo))
+
+    r = 0.3e-3
+    u = (cube([-0.015, -0.008, -0.008], [0.035, 0.015, 0.008]) - cube([5e-3, 1e-3, -0.009], [0.04, 1.2e-3, 0.009]))
+    mesh = u.to_mesh()
+    lumen = Lumen.from_arrays(np.asarray(mesh.vert_properties[:, :3], float), np.asarray(mesh.tri_verts, np.int32))
+    wall = BruteWall(lumen.vertices, lumen.faces)
+    through = np.array([[0.010, -4.4e-3, 0.0], [0.010, -1.4e-3, 0.0], [0.010, 2.6e-3, 0.0], [0.010, 5.6e-3, 0.0]])
+    inside_old, clear_old = _inside_everywhere(lumen, through, r)
+    assert inside_old and clear_old > 0.09e-3  # blind
+    inside, clear = wall.rod_inside(through, r)
+    assert not inside and clear <= 0.1e-3 - r  # a point in the slot is within 0.1 mm of a face
+    clear_rod = np.array([[0.0, -2e-3, 1e-3], [0.004, -1.5e-3, 2e-3], [0.012, -0.5e-3, 3e-3], [0.02, 0.4e-3, 1e-3]])
+    pts = check_points(clear_rod, r)
+    np.testing.assert_allclose(wall.distance(pts, 1.0), np.abs(lumen.query(pts).clearance), rtol=0, atol=1e-12)
+    assert wall.rod_inside(clear_rod, r)[0]
+
+
 def test_largest_increment_does_not_tunnel():
-    """Increments of the largest offered size (5 mm) into the phantom: no sample ever outside."""
+    """20 increments of the largest offered size (5 mm) into the phantom: up to 70 mm inserted,
+    through its bends to the aneurysm, with the navigator's retract-and-retry near the target (steps
+    of −5 mm), in contact most of the way (≥ 10 increments end with a check point inside ĝ;
+    measured 16).
+    Would catch: a sample of the rod ending across the wall (tunnelled) after any increment, which
+    the old check (4 points per 3 mm edge, 0.75 mm > 2r apart, 6 increments: 25 mm, barely touching)
+    could not see. Independent check (tests/_brute_inside.py): ``lumen.query``, the navigator's
+    ``WallCheck`` and the contact term share one clearance routine (``_query.wall_clearance``), so the
+    reference is a numpy brute-force point–triangle distance at points ≤ r/2 apart along every edge
+    plus the winding number of node 0: a centreline crossing a wall anywhere would put a check point
+    within r/2 of it (clearance ≤ −r/2). Tolerance: the contact term keeps g > 0 only at its own
+    samples (19 per edge); between them the sampling rule lets the surface dip by δ = 1 % r at a
+    convex wall of radius ≥ 1 mm, so the check points must clear −δ (measured: ≥ +5e-5 m)."""
+    from _brute_inside import BruteWall
     from warp_rods.navigation.cases import phantom_case, plan
     from warp_rods.navigation.navigator import Navigator
 
@@ -181,16 +225,25 @@ def test_largest_increment_does_not_tunnel():
     route = plan(case, 0.3e-3)
     spec = GuidewireSpec(length=1.2 * route.length + 0.02, max_edge=3e-3)
     nav = Navigator(spec, case.lumen, case.inlet, route, case.target, increment=scene.MAX_INCREMENT_MM * 1e-3)
-    lumen = nav.insertion.lumen
-    for _ in range(6):
+    ins = nav.insertion
+    wall = BruteWall(ins.lumen.vertices, ins.lumen.faces)  # the sheathed, closed surface (caps included)
+    dhat = float(ins.contact.dhat_np[0])
+    delta = ins.contact.depth_fraction * spec.radius
+    in_contact, deepest, retracted = 0, 0.0, False
+    for _ in range(20):
+        before = ins.inserted
         rep = nav.step()
         if rep is None:
             break
         assert rep.converged, rep.message
         assert rep.max_penetration == 0.0
-        inside, clear = _inside_everywhere(lumen, nav.insertion.positions, spec.radius)
-        assert inside and clear > -1e-9, clear
-    assert nav.insertion.inserted >= 0.02
+        retracted |= ins.inserted < before - 1e-9
+        deepest = max(deepest, ins.inserted)
+        inside, clear = wall.rod_inside(ins.positions, spec.radius)
+        assert inside and clear > -delta, (nav.steps, ins.inserted, clear)
+        in_contact += clear < dhat
+    assert deepest >= 0.06 and in_contact >= 10, (deepest, in_contact)
+    assert retracted  # the -5 mm increments of the retract-and-retry were checked too
 
 
 def test_magnet_source_steers_with_the_dipole_on_its_axis():
