@@ -3,13 +3,15 @@
 Energy (IPC, Li et al. 2020; Tong et al. 2025 for magnetic DER rods in lumens), summed over the
 sample points p_i of every rod (nodes and S points per edge, trapezoid weights w_i [m]):
 
-    E = Σ_i w_i Σ_f b(g_if),   g_if = d(p_i, f) − r,   b(g) = −κ (g − ĝ)² ln(g/ĝ) on 0 < g < ĝ, 0 beyond,
+    E = Σ_i w_i B(p_i),   b(g) = −κ (g − ĝ)² ln(g/ĝ) on 0 < g < ĝ, 0 beyond,   g = d − r,
 
-d(p, f) the float64 distance to WALL face f (cap faces are openings: ignored), the inner sum over
-the faces within r + ĝ (IPC's point–triangle pairs: with only the nearest face, the distance has a
-gradient jump on the bisector of every concave crease, e.g. a rod lying in the groove between two
-faces of a polygonal tube, and Newton did not converge there), +∞ for g ≤ 0 or for a sample beyond
-its nearest face's plane.
+B(p) the inclusion–exclusion barrier of Convergent IPC (Li et al. 2023; ipc-toolkit's improved max
+approximator, :mod:`warp_rods.terms.contact_barrier`): the faces within r + ĝ, minus each interior
+edge, plus each vertex with its weight, so that on a flat or smooth patch B(p) = b(d(p, mesh))
+exactly — the distance, not the triangulation (summing over faces counted a vertex of valence 6
+six times and rippled as a sample slid) — with every term always on (C¹ where the closest face
+changes, unlike b(min_f d)). d is float64, cap faces are openings (ignored); +∞ for g ≤ 0 or for a
+sample on the far side of the wall (angle-weighted pseudo-normals, :mod:`warp_rods.vessels._query`).
 b is C² at ĝ (b = b' = b'' = 0 there), convex and repulsive on (0, ĝ). Because the energy is
 infinite at g = 0 and every trial state passes the continuous collision check below, the clearance
 of every accepted state is strictly positive: **no penetration of the surface at all** (the bound is
