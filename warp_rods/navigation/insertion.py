@@ -91,29 +91,6 @@ def _path_clear(wallcheck, a, b, frac, floor) -> bool:
     return bool(np.min(g) > 0.0 and g[-1] > floor)
 
 
-def _navigation_contact_class():
-    from ..terms.contact import ContactTerm
-
-    class NavigationContact(ContactTerm):
-        """The contact term with its start-of-relax check left to the insertion.
-
-        ``ContactTerm.begin_relax`` classifies every sample by winding number (~40 ms for 1,200
-        samples here) to refuse a start outside the lumen. The insertion checks each increment's
-        start itself (every contact sample within r + 0.2 mm of a wall, the nodes' side by winding
-        number, :meth:`Insertion.clearance`), so that check is skipped here; the step filter and the
-        energy's path check (the no-tunnelling guarantee) are unchanged.
-        """
-
-        def check_state(self, model, state) -> None:
-            return None
-
-    return NavigationContact
-
-
-def _NavigationContact(*args, **kwargs):
-    return _navigation_contact_class()(*args, **kwargs)
-
-
 @dataclass
 class IncrementReport:
     """Outcome of one insertion increment (SI)."""
@@ -179,10 +156,16 @@ class Insertion:
         if terms is None:
             from ..terms import default_terms
 
+            from ..terms.contact import ContactTerm
+
             terms = default_terms(m, self.control)
-            terms.append(_NavigationContact(self.lumen, friction=self.friction, **(contact_options or {})))
+            # every increment's start is certified by the insertion's own wall check (see
+            # :meth:`clearance`), so the term's start-of-relax check is not run twice
+            terms.append(ContactTerm(self.lumen, friction=self.friction, check_start=False, **(contact_options or {})))
         self.terms = terms
-        self.contact = next((t for t in terms if getattr(t, "has_step_limit", False)), None)
+        from ..terms.contact import ContactTerm
+
+        self.contact = next((t for t in terms if isinstance(t, ContactTerm)), None)
         self.solver = wr.SolverImplicit(m, terms, tolerance=tolerance, max_iterations=max_iterations, mu0=mu0)
         self.slide_floor = float(slide_floor)
         if mu_min is not None:

@@ -114,6 +114,11 @@ class ContactTerm(Term):
         wall_radius: R_min [m] of the sampling rule (default 1 mm).
         depth_fraction: δ/r of the sampling rule (default 0.01).
         samples_per_edge: fixed S (overrides the rule), ≥ 1.
+        check_start: refuse a relaxation that starts with a sample outside the lumen
+            (:meth:`check_state`, a signed clearance of every sample: ~8 ms for 1,000–2,000
+            samples on CPU). False where the caller certifies every start itself (the navigation's
+            insertion checks each increment's start with its own wall check); the step filter and
+            the trial's path check — the no-tunnelling guarantee — do not depend on it.
     """
 
     name = "contact"
@@ -123,7 +128,7 @@ class ContactTerm(Term):
     def __init__(self, lumen, *, friction: float = 0.0, slip_length: float | None = None,
                  activation_distance: float | None = None, stiffness: float | None = None,
                  line_load: float | None = None, wall_radius: float = DEFAULT_WALL_RADIUS, depth_fraction: float = DEFAULT_DEPTH_FRACTION,
-                 samples_per_edge: int | None = None):
+                 samples_per_edge: int | None = None, check_start: bool = True):
         if lumen is None or not hasattr(lumen, "warp_arrays"):
             raise ValueError(f"lumen must be a Lumen (with warp_arrays(device)), got {lumen!r}")
         self.lumen = lumen
@@ -141,6 +146,7 @@ class ContactTerm(Term):
                                              or samples_per_edge < 1):
             raise ValueError(f"samples_per_edge must be an integer >= 1, got {samples_per_edge!r}")
         self.samples_per_edge = None if samples_per_edge is None else int(samples_per_edge)
+        self.check_start = bool(check_start)
         self.conservative = self.friction == 0.0
         self._model = None
         self._origin_x = None
@@ -271,7 +277,8 @@ class ContactTerm(Term):
     def begin_relax(self, model, state, control) -> None:
         self._setup(model)
         self._trial_x = None
-        self.check_state(model, state)
+        if self.check_start:
+            self.check_state(model, state)
         self.begin_step(model, state, control, self._ones)
 
     def begin_step(self, model, state, control, active) -> None:
