@@ -146,7 +146,7 @@ def robustness(seeds=ROBUSTNESS_SEEDS, *, quick: bool = False) -> dict:
 #: (``warp_rods.vessels.samples``); every named target of each case.
 ANATOMY_CASES = (("phantom", None), ("aorta_vmtk", "aorta"), ("carotid_gmsh", "larger_daughter"),
                  ("carotid_gmsh", "smaller_daughter"), ("capped_phantom", None), ("arch_descending", None),
-                 ("coarse_arch", None))
+                 ("coarse_arch", None), ("fine_phantom", None))
 
 
 def anatomies(cases=ANATOMY_CASES) -> dict:

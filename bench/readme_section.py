@@ -197,7 +197,7 @@ def navigation_section() -> str:
                 "(cases in `warp_rods/navigation/cases.py`: the two real meshes of `shared/anatomies` — a closed "
                 "abdominal aorta in mm, cut open at its inlet, and an open carotid bifurcation in cm — and "
                 "generated user-style meshes: the phantom with capped ends, an arch open only at its descending "
-                "aorta in m, a coarse open aortic arch in mm):", "", anatomy_table(an["rows"])]
+                "aorta in m, a coarse open aortic arch in mm, the phantom subdivided to ≥ 300k triangles):", "", anatomy_table(an["rows"])]
     out.append("")
     return "\n".join(_wrap(line) for line in out)
 

@@ -180,6 +180,7 @@ PRESETS = {
     "capped_phantom": {"sample": "capped_phantom", "units": "mm"},
     "arch_descending": {"sample": "arch_descending", "units": "m"},
     "coarse_arch": {"sample": "coarse_arch", "units": "mm"},
+    "fine_phantom": {"sample": "fine_phantom", "units": "mm"},
 }
 
 
