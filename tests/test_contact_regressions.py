@@ -78,17 +78,35 @@ def accept(a, e1, mu0=1e-2):
     return int(acc.numpy()[0]), float(mu.numpy()[0])
 
 
-def test_step_cut_to_nothing_is_rejected_and_a_short_step_keeps_mu():
-    """The step filter cut the step to a = 0: no progress, so a rejected step (μ·ν = 2μ). Before the
-    fix the predicted decrease was ≤ round-off, ρ was set to 1, the step accepted and μ divided by 3.
-    A step cut to a = 1e-9 that decreased E as predicted (ρ ≈ 1) is accepted but keeps μ: it says
-    nothing about the pseudo-time step. An uncut step with ρ = 1 still shrinks μ by the solver's
-    largest factor (MU_SHRINK: 1/10; Nielsen's 1/3 before issue #13)."""
-    from warp_rods.solvers.implicit import MU_SHRINK
+def test_step_cut_to_nothing_is_rejected_and_a_cut_step_is_judged_by_its_gain_ratio():
+    """μ after a step the collision check cut to a fraction a (accept_kernel, μ = 1e-2):
 
-    assert accept(0.0, 1.0) == (0, pytest.approx(2e-2, rel=1e-15))
-    assert accept(1e-9, 1.0 - 1e-9 * 0.9999) == (1, pytest.approx(1e-2, rel=1e-15))
-    assert accept(1.0, 0.5) == (1, pytest.approx(1e-2 * MU_SHRINK, rel=1e-15))
+    * a = 0: no progress, a rejected step (μ·ν = 2μ). Catches the old bug where the predicted
+      decrease was ≤ round-off, ρ was set to 1, the step accepted and μ divided by 3.
+    * a = 1e-9 with ρ ≈ 1: accepted and μ shrinks by Nielsen's rule like any good step (MU_SHRINK).
+      Catches both earlier rules: μ kept on every cut (a rod pressed onto a wall with the
+      mass-like metric and μ0 = 100 crawled at cuts of ~0.3 %) and μ ← μ/a on every cut (μ
+      ratcheted up ~20× per cut step: the 10 mm increment onto a thin plate stalled at 300
+      iterations).
+    * a = 0.1 with ρ = 0.1 (≤ TRUST_SHRINK_RHO: the model poor even on the part taken): the
+      trust-region shrink μ/a = 10μ, where an uncut step of that ρ gets Nielsen's 1 − (2ρ − 1)³.
+    * an uncut step with ρ ≈ 1 shrinks μ by the largest factor (MU_SHRINK: 1/10)."""
+    from warp_rods.solvers.implicit import MU_SHRINK
+    from warp_rods.solvers.implicit_kernels import TRUST_SHRINK_RHO
+
+    mu0 = 1e-2
+    assert accept(0.0, 1.0) == (0, pytest.approx(2 * mu0, rel=1e-15))
+    assert accept(1e-9, 1.0 - 1e-9 * 0.9999) == (1, pytest.approx(mu0 * MU_SHRINK, rel=1e-12))
+
+    def with_rho(a, rho):  # E1 for gain ratio rho at step fraction a (E0 = 1, g·δ = −1, δᵀDδ = 1)
+        pred = (a - 0.5 * a * a) + 0.5 * a * a * mu0
+        return 1.0 - rho * pred
+
+    assert 0.1 <= TRUST_SHRINK_RHO
+    assert accept(0.1, with_rho(0.1, 0.1)) == (1, pytest.approx(mu0 / 0.1, rel=1e-12))
+    assert accept(1.0, with_rho(1.0, 0.1)) == (1, pytest.approx(mu0 * (1.0 - (2 * 0.1 - 1.0) ** 3), rel=1e-9))
+    assert accept(0.1, with_rho(0.1, 0.9)) == (1, pytest.approx(mu0 * max(MU_SHRINK, 1.0 - 0.8**3), rel=1e-9))
+    assert accept(1.0, 0.5) == (1, pytest.approx(mu0 * MU_SHRINK, rel=1e-15))
 
 
 def test_path_check_of_a_sample_that_does_not_move():

@@ -154,7 +154,7 @@ class Insertion:
     def __init__(self, spec: GuidewireSpec, lumen, inlet, *, field=None, friction: float = 0.05, gap: float = 0.0,
                  sheath_margin: float = 0.02, tolerance: float = 1e-6, max_iterations: int = 300, retries: int = 3,
                  device: str = "cpu", terms=None, warm_start: str = "slide", contact_options: dict | None = None,
-                 mu0: float = 0.01, slide_floor: float = 0.25, mu_min: float | None = None):
+                 mu0: float | None = None, slide_floor: float = 0.25, mu_min: float | None = None):
         import warp_rods as wr
 
         self.spec = spec

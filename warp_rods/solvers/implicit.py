@@ -53,7 +53,7 @@ import numpy as np
 import warp as wp
 
 from .._types import BAND, f64
-from ..rod.kinematics import chord_kernel, commit_kernel, fill_kernel, retract_kernel, retraction_mode_kernel
+from ..rod.kinematics import commit_kernel, fill_kernel, retract_kernel, retraction_mode_kernel
 from ..rod.linalg import ldlt_solve_kernel
 from ..terms.assembly import zero
 from ..validation import check_int_at_least, check_positive
@@ -216,17 +216,17 @@ class SolverImplicit(RelaxSolver):
         limiting = [term for term in terms if term.has_step_limit]
         if limiting:
             # step filter: terms cut the straight path state → trial (e.g. before a contact sample
-            # reaches a wall); the trial becomes the point of that path they certified
+            # reaches a wall)
             wp.launch(fill_kernel, dim=m.rod_count, inputs=[self.step_limit, f64(1.0)], device=dev)
             for term in limiting:
                 term.limit_step(m, state, tr, control, self.step_limit, self.active)
             wp.launch(apply_limit_kernel, dim=m.rod_count, inputs=[self.mode, self.step_limit],
                       outputs=[self.scale, self.limited], device=dev)
-            wp.launch(chord_kernel, dim=m.rod_count,
-                      inputs=[state.x, state.theta, state.tangent, state.ref_d1, state.ref_twist, self.step_limit,
-                              self.mode, m.rod_node_start, m.rod_edge_start, m.rod_segments, m.node_kind,
-                              control.base_d1, control.base_tangent],
-                      outputs=[tr.x, tr.theta, tr.tangent, tr.ref_d1, tr.ref_twist], device=dev)
+            # the trial is formed again at the cut step a·δ (the retraction keeps the stiff edges'
+            # lengths; the straight chord state → trial at a did not, see the module docstring); the
+            # contact term's energy() checks this trial's own path once more (a crossing: infinite
+            # energy, the step is rejected)
+            self._retract(state, tr, control)
         zero(self.energy_trial)
         zero(self.energy_trial_abs)
         for term in terms:

@@ -59,6 +59,13 @@ def choose_mode_kernel(
 #: Smallest fraction of a damped Newton step that counts as a step (a term's step filter can
 #: cut it to 0): below it the step is rejected (μ ← μ·ν), so μ grows and the next step is shorter.
 MIN_STEP_FRACTION = wp.constant(f64(1.0e-12))
+#: A step a term cut below half is a trust-region shrink (μ ← μ/a) only where its gain ratio is at
+#: most this (the classic trust-region threshold: the quadratic model was poor even on the part of
+#: the step that was taken); otherwise μ follows Nielsen's rule on ρ like any accepted step. Shrinking
+#: on every cut (ρ regardless) ratcheted μ up by ~20× per cut step against ~10× down per full step:
+#: a rod pushed through 10 mm onto a thin plate stalled at μ ≈ 1e13 (300 iterations, residual 7e3)
+#: and the ratio-1e8 wall cell took 178 iterations instead of 30.
+TRUST_SHRINK_RHO = wp.constant(f64(0.25))
 
 
 @wp.kernel
@@ -168,16 +175,18 @@ def accept_kernel(
         accepted[rod] = 1
         if corrected[rod] == 2:
             corrected[rod] = 0  # a damped step below tolerance taken: probe again
-        if scale[rod] >= f64(0.5):
+        nu[rod] = f64(2.0)
+        if scale[rod] >= f64(0.5) or rho > TRUST_SHRINK_RHO:
+            # Nielsen's rule on the gain ratio of the step taken, cut by a term or not: a
+            # collision cut is a feasibility limit (the wall), not a sign that the model is poor
             c = f64(2.0) * rho - f64(1.0)
             mu[rod] = wp.max(mu[rod] * wp.max(mu_shrink, f64(1.0) - c * c * c), mu_min)
-            nu[rod] = f64(2.0)
         else:
-            # a term (the collision check) cut the step to a < 1/2: a trust-region shrink. Where
-            # μD dominates H the step is ∝ 1/μ, so μ/a makes the next step about as long as the
-            # part that was allowed (not cut again by the same amount); at least doubled
+            # a term (the collision check) cut the step to a < 1/2 AND the model was poor even on
+            # the part taken (0 < ρ ≤ 1/4): a trust-region shrink to that part. Where μD dominates
+            # H the step is ∝ 1/μ, so μ/a makes the next step about as long as the part that was
+            # taken; at least doubled
             mu[rod] = wp.max(mu[rod], mu_min) / wp.min(wp.max(scale[rod], MIN_STEP_FRACTION), f64(0.5))
-            nu[rod] = f64(2.0)
     else:
         mu[rod] = mu[rod] * nu[rod]
         nu[rod] = nu[rod] * f64(2.0)
