@@ -149,6 +149,8 @@ class Insertion:
             :class:`~warp_rods.terms.contact.ContactTerm` on the sheathed lumen.
         warm_start: ``"slide"`` (follow-the-leader, checked) or ``"none"`` (node 0 alone).
         contact_options: keyword arguments of the contact term (stiffness, wall_radius, ...).
+        mu0, mu_min: of the implicit solver (default: the solver's own, one μ0 for every solve).
+        slide_floor: fraction of min(smallest clearance, ĝ) the slid tip must keep (:meth:`_warm_start`).
     """
 
     def __init__(self, spec: GuidewireSpec, lumen, inlet, *, field=None, friction: float = 0.05, gap: float = 0.0,

@@ -217,61 +217,6 @@ def retract_kernel(
 
 
 @wp.kernel
-def chord_kernel(
-    x: wp.array(dtype=vec3),
-    theta: wp.array(dtype=f64),
-    tangent: wp.array(dtype=vec3),
-    ref_d1: wp.array(dtype=vec3),
-    ref_twist: wp.array(dtype=f64),
-    limit: wp.array(dtype=f64),
-    mode: wp.array(dtype=wp.int32),
-    rod_node_start: wp.array(dtype=wp.int32),
-    rod_edge_start: wp.array(dtype=wp.int32),
-    rod_segments: wp.array(dtype=wp.int32),
-    node_kind: wp.array(dtype=wp.int32),
-    base_d1: wp.array(dtype=vec3),
-    base_tangent: wp.array(dtype=vec3),
-    # in and out: the full trial, replaced by the point at fraction ``limit`` of the chord to it
-    x_t: wp.array(dtype=vec3),
-    theta_t: wp.array(dtype=f64),
-    tangent_t: wp.array(dtype=vec3),
-    ref_d1_t: wp.array(dtype=vec3),
-    ref_twist_t: wp.array(dtype=f64),
-):
-    """Rods whose step a term cut (``limit`` < 1): the trial becomes x + a·(x_trial − x) (θ
-    likewise), a = ``limit``: the very point of the straight path state → trial that the step
-    filter certified (a retraction formed again at the smaller step is another point, off that
-    path). Frames by parallel transport from the state's, reference twists recomputed."""
-    rod = wp.tid()
-    a = limit[rod]
-    if mode[rod] == MODE_IDLE or not (a < f64(1.0)):
-        return
-    a = wp.max(a, f64(0.0))
-    ns = rod_node_start[rod]
-    es = rod_edge_start[rod]
-    n = rod_segments[rod]
-    for k in range(n + 1):
-        x_t[ns + k] = x[ns + k] + (x_t[ns + k] - x[ns + k]) * a
-    t_prev = base_tangent[rod]
-    a1_prev = base_d1[rod]
-    for j in range(n):
-        e = es + j
-        tn = wp.normalize(x_t[ns + j + 1] - x_t[ns + j])
-        a1n = orthonormalize(parallel_transport(tangent[e], tn, ref_d1[e]), tn)
-        tangent_t[e] = tn
-        ref_d1_t[e] = a1n
-        theta_t[e] = theta[e] + (theta_t[e] - theta[e]) * a
-        node = ns + j
-        if j > 0 or node_kind[node] == NODE_CLAMP:
-            ref_twist_t[node] = reference_twist(t_prev, a1_prev, tn, a1n, ref_twist[node])
-        else:
-            ref_twist_t[node] = ref_twist[node]
-        t_prev = tn
-        a1_prev = a1n
-    ref_twist_t[ns + n] = ref_twist[ns + n]
-
-
-@wp.kernel
 def commit_kernel(
     accepted: wp.array(dtype=wp.int32),
     node_rod: wp.array(dtype=wp.int32),

@@ -21,11 +21,21 @@ dozen steps to undo. Otherwise an indefinite H + μD rejects the step, so that t
 probe, not a damped step, picks the branch at a saddle. A warm start (initial residual far below
 the largest this solver has started the rod from, e.g. a small field change after a solve)
 starts from a proportionally smaller μ (≥ μ0/100). One metric and one μ0 for every solve,
-contact included. A term that limits the step (the contact term's collision check) cuts the
-straight path state → trial to a fraction a; the trial is then that very point of the path (the
-chord, :func:`~warp_rods.rod.kinematics.chord_kernel`), the one the check certified, and a cut
-below ½ is a trust-region shrink: μ ← μ/a, so that the next step is not cut again by the same
-amount. The pseudo-time step grows (μ shrinks, Nielsen's rule) on success, so the method
+contact included (no per-solve switch). A term that limits the step (the contact term's collision
+check) cuts the straight path state → trial to a fraction a; the trial is then formed again by the
+retraction at a·δ, and the contact term checks that trial's own path once more (a crossing:
+infinite energy, the step is rejected). The straight chord point x + a(x_trial − x), tried in its
+place, failed: a 10 mm base jump onto a thin plate (node 0 alone jumps: the first edge at axial strain 6.6) never relaxed
+that edge (strain 6.3 after 50 iterations) while a sample's clearance shrank ~5× per cut step to
+1e-17 m (residual 1e11 after 300 iterations), and a ratio-1e8 rod against a wall took 134–142
+iterations instead of 30–37; with the retraction the edge relaxes in ~18 iterations. A cut step is
+judged by its gain ratio like any other (Nielsen's rule on ρ: the wall, not the model, limited
+it); only where the model was poor even on the part taken (ρ ≤ ¼, ``TRUST_SHRINK_RHO``) is a cut
+below ½ a trust-region shrink, μ ← μ/a (the next step about as long as the part taken). Shrinking
+on every cut ratcheted μ up (×1/a per cut step against ×1/10 per full step: the plate push ended
+at residual 7e3 after 300 iterations, the wall rod took 178); keeping μ on every cut (the rule
+before) let the plate push crawl at cuts of ~0.3 % with μ0 = 100 (residual 2e-4 after 300). The
+pseudo-time step grows (μ shrinks, Nielsen's rule) on success, so the method
 is Newton's near equilibrium (quadratic convergence), and shrinks on failure, so it never
 diverges. Stretching is exact and implicit: no step depends on the axial wave speed.
 
@@ -66,7 +76,7 @@ from .result import CONVERGED, DIVERGED, FAILED, NOT_CONVERGED, RUNNING, SINGULA
 
 wp.set_module_options({"enable_backward": False})
 
-#: Default μ0 (the metric is the Model's per-DOF ``dof_damping`` for every solve, contact included).
+#: Default μ0, for every solve, contact included (the metric is the Model's per-DOF ``dof_damping``).
 MU0 = 100.0
 #: A step of an indefinite H + μD may be accepted while the residual is above this multiple of the
 #: rod's initial residual (a previous step damaged the state: a kinked free end).

@@ -62,9 +62,10 @@ MIN_STEP_FRACTION = wp.constant(f64(1.0e-12))
 #: A step a term cut below half is a trust-region shrink (μ ← μ/a) only where its gain ratio is at
 #: most this (the classic trust-region threshold: the quadratic model was poor even on the part of
 #: the step that was taken); otherwise μ follows Nielsen's rule on ρ like any accepted step. Shrinking
-#: on every cut (ρ regardless) ratcheted μ up by ~20× per cut step against ~10× down per full step:
-#: a rod pushed through 10 mm onto a thin plate stalled at μ ≈ 1e13 (300 iterations, residual 7e3)
-#: and the ratio-1e8 wall cell took 178 iterations instead of 30.
+#: on every cut (ρ regardless) ratcheted μ up (×1/a, ~20× per cut step, against ×1/10 per full
+#: step): a rod's base moved 10 mm onto a thin plate ended at residual 7e3 after 300 iterations
+#: (200 iterations to converge with this rule) and the ratio-1e8 wall cell took 178 iterations
+#: instead of 30.
 TRUST_SHRINK_RHO = wp.constant(f64(0.25))
 
 
