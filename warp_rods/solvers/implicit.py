@@ -86,7 +86,7 @@ INDEFINITE_RESIDUAL = 100.0
 #: regime in 2–3 steps instead of 5–6 (N = 100, 135°, Λ = 10: 10 iterations instead of 11).
 MU_SHRINK = 0.1
 #: A stable stationary point is converged when its Newton decrement gᵀH⁻¹g is at most this multiple
-#: of tolerance²·(E·I/L) (``Model.rod_energy_scale``: Σ over the runs of b/ℓ; or below the energy's round-off):
+#: of tolerance²·(E·I/L) (``Model.rod_energy_scale``: the softest run's b/ℓ; or below the energy's round-off):
 #: what a residual at the tolerance implies
 #: where the stiffness is O(E·I/L³) per L² of displacement. Measured on the buckling beam at
 #: Λ_cr(1 + 1e-6): the residual test alone stopped at 75 % of the buckled amplitude (decrement 3e6×
