@@ -126,12 +126,14 @@ class Insertion:
             :class:`~warp_rods.terms.contact.ContactTerm` on the sheathed lumen.
         warm_start: ``"slide"`` (follow-the-leader, checked) or ``"none"`` (node 0 alone).
         contact_options: keyword arguments of the contact term (stiffness, wall_radius, ...).
+        mu0, mu_min: of the implicit solver (default: the solver's own, one μ0 for every solve).
+        slide_floor: fraction of min(smallest clearance, ĝ) the slid tip must keep (:meth:`_warm_start`).
     """
 
     def __init__(self, spec: GuidewireSpec, lumen, inlet, *, field=None, friction: float = 0.05, gap: float = 0.0,
                  sheath_margin: float = 0.02, tolerance: float = 1e-6, max_iterations: int = 300, retries: int = 3,
                  device: str = "cpu", terms=None, warm_start: str = "slide", contact_options: dict | None = None,
-                 mu0: float = 0.01, slide_floor: float = 0.25, mu_min: float | None = None):
+                 mu0: float | None = None, slide_floor: float = 0.25, mu_min: float | None = None):
         import warp_rods as wr
 
         self.spec = spec
