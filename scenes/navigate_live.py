@@ -44,6 +44,7 @@ class LiveSession:
         self.args, self.case, self.route, self.nav, self.rebuild = args, case, route, nav, rebuild
         # The user's --length (None: from the route); a new target's route sets a new default length.
         self.length_arg = args.length
+        self.pick_message = ""
         self.viewer = viewer if viewer is not None else ViewerViser(nav.insertion.model, port=args.port, scale=1e3)
         lumen = case.lumen
         self.viewer.set_vessel(lumen.vertices, lumen.faces, cap_faces=lumen.cap_faces)
@@ -59,6 +60,31 @@ class LiveSession:
         self.viewer.set_route(self.route.points)
         self.viewer.set_target(self.case.target, radius_m=self.nav.reach_tolerance, name=self.case.target_name)
 
+    def pick_target(self, origin, direction) -> bool:
+        """A click on the vessel (the ray ``origin`` [m] + t·``direction``): the lumen point on it
+        farthest from the wall becomes the target ("picked"), the route is planned to it; True when
+        it could (else the reason is shown and the run goes on)."""
+        from warp_rods.navigation.cases import plan
+        from warp_rods.vessels.pick import target_on_ray
+
+        case = self.case
+        try:
+            point = target_on_ray(case.lumen, origin, direction, min_clearance=self.nav.spec.radius)
+            old = (case.target, case.target_name)
+            case.target, case.target_name = point, "picked"
+            try:
+                self.route = plan(case, self.nav.spec.radius, device=self.args.device)
+            except ValueError:
+                case.target, case.target_name = old
+                raise
+        except ValueError as exc:
+            self.pick_message = f"no target there: {exc}"
+            return False
+        case.targets["picked"] = point
+        self.pick_message = (f"target picked at ({', '.join(f'{v * 1e3:.1f}' for v in point)}) mm, route "
+                             f"{self.route.length * 1e3:.0f} mm")
+        return True
+
     def tick(self) -> bool:
         """Apply the GUI's changes and advance by at most one increment; returns whether the rod moved."""
         from warp_rods.navigation.cases import plan
@@ -71,6 +97,9 @@ class LiveSession:
             case.target, case.target_name = np.asarray(case.targets[controls.target], float), controls.target
             self.route = plan(case, self.nav.spec.radius, device=args.device)
             restart = True
+        ray = controls.take_pick() if "pick" in changes else None
+        if ray is not None:
+            restart = self.pick_target(*ray) or restart
         if restart:
             args.friction = float(controls.friction)
             args.length = self.length_arg  # the new route's default length unless the user gave one
@@ -100,7 +129,8 @@ class LiveSession:
             delta = nav.increment if controls.insert_requested else -nav.increment
             nav.step(auto=False, delta=delta)
             moved = True
-        viewer.update(nav.insertion.state, nav.insertion.control, text=_status(nav))
+        text = _status(nav) + (f"  \n{self.pick_message}" if self.pick_message else "")
+        viewer.update(nav.insertion.state, nav.insertion.control, text=text)
         return moved
 
 

@@ -27,6 +27,9 @@ class NavigationControls:
         friction: wall friction coefficient μ [dimensionless].
         magnet_position [m] (3,), magnet_rotation (3, 3) local → world: the pose the user dragged the
             magnet to, None until dragged.
+        pick_armed: the next click on the scene picks a target (the "Pick the target by a click"
+            checkbox); the click's ray (origin [m], unit direction, world frame) is then
+            :meth:`take_pick`'s, recorded as the change ``"pick"``.
 
     The scene reads the values, ``take_reset()`` / ``take_changes()`` once per loop, or registers
     callbacks (``on_reset``, ``on_target``, ``on_magnet_pose``, ``on_change``) that run on viser's
@@ -51,6 +54,8 @@ class NavigationControls:
         self.auto_steer, self.friction = bool(auto_steer), float(friction)
         self.magnet_position: np.ndarray | None = None
         self.magnet_rotation: np.ndarray | None = None
+        self.pick_armed = False
+        self._pick: tuple[np.ndarray, np.ndarray] | None = None
         self._lock = threading.Lock()
         self._reset = False
         self._changes: set[str] = set()
@@ -142,6 +147,23 @@ class NavigationControls:
     def press(self, motion: str) -> None:
         """What the Insert / Retract / Pause buttons do."""
         self.set_value("motion", motion)
+
+    def pick(self, origin, direction) -> None:
+        """What a click on the scene does while picking is armed: the ray from the camera through
+        the clicked pixel, ``origin`` [m] and ``direction`` (world frame); disarms picking."""
+        o, d = np.asarray(origin, float).reshape(3), np.asarray(direction, float).reshape(3)
+        with self._lock:
+            self._pick = (o, d)
+            self.pick_armed = False
+            self._changes.add("pick")
+        for fn in self._callbacks["change"]:
+            fn("pick", (o, d))
+
+    def take_pick(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The last click's ray (origin [m], direction), once; None if there was none."""
+        with self._lock:
+            ray, self._pick = self._pick, None
+        return ray
 
     def request_reset(self) -> None:
         """What the Reset button does."""

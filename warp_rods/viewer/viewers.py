@@ -424,11 +424,20 @@ class ViewerViser:
             if c.targets:
                 w["target"] = gui.add_dropdown("Target", tuple(c.targets), initial_value=c.target)
             w["friction"] = gui.add_slider("Friction μ", 0.0, 1.0, 0.01, c.friction)
+            pick = w["pick_armed"] = gui.add_checkbox("Pick the target by a click", False)
+            pick.on_update(lambda e: setattr(c, "pick_armed", bool(e.target.value)))
+
+        @self.server.scene.on_click()
+        def _clicked(event) -> None:  # the ray through the clicked pixel, in drawing units
+            if c.pick_armed and event.ray_origin is not None and event.ray_direction is not None:
+                c.pick(np.asarray(event.ray_origin, float) / self.scale, event.ray_direction)
+                self._widgets["pick_armed"].value = False
+
         reset = gui.add_button("Reset")
         reset.on_click(lambda _e: (self.clear_trail(), c.request_reset()))
         self._scale_note = gui.add_markdown(self._scale_text())
         for name, handle in list(w.items()):
-            if name != "motion":
+            if name not in ("motion", "pick_armed"):
                 handle.on_update(lambda e, name=name: self._on_widget(name, e))
         with gui.add_folder("Display", expand_by_default=False):
             r_mm = 1e3 * float(np.max(self._rods[0]["a"]))
