@@ -175,8 +175,9 @@ def navigation_section() -> str:
                f"{nav['iterations_per_step']:.1f} iterations per increment), {nav['total_time_s']:.1f} s with set-up |")
     out.append(f"| increments per second, default (the same run) | ≥ 100 /s (issue 18) | "
                f"**{nav['frames_per_second']:.0f} /s** |")
-    out.append(f"| increments per second, N = {ips['segments']} edges, every increment in contact "
-               f"({ips['contact_samples']} contact samples) | ≥ {ips['target_per_s']:.0f} /s | "
+    out.append(f"| increments per second, N = {ips['segments']} edges, over the increments in contact "
+               f"({ips['increments_in_contact']} of {ips['increments']}; {ips['contact_samples']} contact samples) | "
+               f"≥ {ips['target_per_s']:.0f} /s | "
                f"**{ips['increments_per_second']:.0f} /s** (median {ips['median_iterations']:.0f} iterations per "
                f"increment, {ips['ms_per_iteration']:.1f} ms per iteration) |")
     rows = rob["rows"]

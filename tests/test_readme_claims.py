@@ -84,11 +84,11 @@ def test_navigation_section_is_the_generated_one():
 
 def test_navigation_benchmark_holds_what_the_section_claims():
     """The committed navigation.json itself: the default run reached with no sample outside and
-    exited 0, the rate row measured every increment in contact, every anatomy row ran the scene."""
+    exited 0, the rate row measured increments in contact, every anatomy row ran the scene."""
     d = _results("navigation.json")
     nav, ips = d["default_navigation"], d["increments_per_second"]
     assert nav["reached"] and nav["max_penetration_m"] == 0.0 and nav["exit_code"] == 0
-    assert ips["increments_in_contact"] == ips["increments"]  # "every increment in contact"
+    assert 0 < ips["increments_in_contact"] <= ips["increments"]  # the rate is over these
     for row in d["anatomies"]["rows"]:
         assert row["outcome"] != "error", row
 
