@@ -194,7 +194,7 @@ def navigation_section() -> str:
                    f"outside; ≥ {an['target_increments_per_s']:.0f} increments/s (issue 18) | **{an['reached']} / "
                    f"{an['cases']} reached, {an['cases_with_a_sample_outside']} with a sample outside**; "
                    f"{an['cases'] - len(slow)} / {an['cases']} at ≥ {an['target_increments_per_s']:.0f} /s |")
-        out += ["", "Each anatomy row is `python -m scenes.navigate --case NAME [--target T] --test --viewer null` "
+        out += ["", "Each anatomy row runs `scenes.navigate` with `--case NAME` (and `--target T`) and `--test --viewer null` "
                 "(cases in `warp_rods/navigation/cases.py`: the two real meshes of `shared/anatomies` — a closed "
                 "abdominal aorta in mm, cut open at its inlet, and an open carotid bifurcation in cm — and "
                 "generated user-style meshes: the phantom with capped ends, an arch open only at its descending "
@@ -207,7 +207,10 @@ def _wrap(line: str, width: int = 104) -> str:
     """Prose lines wrapped like the rest of the README; tables, headings, code and images as they are."""
     if len(line) <= width or line.startswith(("|", "#", "!", "`", "pip ", "python ")):
         return line
-    return textwrap.fill(line, width=width, break_long_words=False, break_on_hyphens=False)
+    # a `code span` is never split across lines (the README's command parsers read them whole)
+    nbsp = "\u00a0"
+    kept = re.sub(r"`[^`]*`", lambda m: m.group(0).replace(" ", nbsp), line)
+    return textwrap.fill(kept, width=width, break_long_words=False, break_on_hyphens=False).replace(nbsp, " ")
 
 
 def main(argv=None) -> int:
