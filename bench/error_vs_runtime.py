@@ -162,10 +162,40 @@ def solve_bvp_planar(phi, load, tol):
     return solve_bvp(f, bc, s, y0, fun_jac=jac, tol=tol, max_nodes=100_000)
 
 
-def run_bvp(phi, load, tol, ref):
-    solve_bvp_planar(phi, load, tol)  # warm-up
+def solve_bvp_seeded(phi, load, tol, nodes: int = 101):
+    """scipy solve_bvp on the same ODE started from the closed-form shape itself (θ(s), θ'(s), x, y
+    on ``nodes`` points, ``analytic.elastica.centerline``, computed outside the timed call): the
+    best start a user could give it, so the comparison does not favour a cold start."""
+    from scipy.integrate import solve_bvp
+
+    from analytic.elastica import centerline
+
+    xy, th = centerline(phi, load, num_points=nodes)
+    s = np.linspace(0.0, 1.0, nodes)
+    y0 = np.vstack([th, np.gradient(th, s), xy[:, 0], xy[:, 1]])
+
+    def f(_s, y):
+        return np.vstack([y[1], -load * np.sin(phi - y[0]), np.cos(y[0]), np.sin(y[0])])
+
+    def jac(_s, y):
+        j = np.zeros((4, 4, y.shape[1]))
+        j[0, 1] = 1.0
+        j[1, 0] = load * np.cos(phi - y[0])
+        j[2, 0] = -np.sin(y[0])
+        j[3, 0] = np.cos(y[0])
+        return j
+
+    def bc(ya, yb):
+        return np.array([ya[0], yb[1], ya[2], ya[3]])
+
+    return lambda: solve_bvp(f, bc, s, y0, fun_jac=jac, tol=tol, max_nodes=100_000)
+
+
+def run_bvp(phi, load, tol, ref, seeded: bool = False):
+    call = solve_bvp_seeded(phi, load, tol) if seeded else (lambda: solve_bvp_planar(phi, load, tol))
+    call()  # warm-up
     tracemalloc.start()
-    wall, out = best_time(lambda: solve_bvp_planar(phi, load, tol), repeats=3)
+    wall, out = best_time(call, repeats=3)
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     yb = out.y[:, -1]
@@ -257,6 +287,7 @@ def main(argv=None) -> int:
                     jobs.append(("PyElastica (default clamp)", phi, load, n))
         for tol in (1e-3, 1e-5, 1e-7, 1e-9):
             jobs.append(("scipy solve_bvp", phi, load, tol))
+        jobs.append(("scipy solve_bvp (closed-form start)", phi, load, 1e-6))
     for name, phi, load, n in tqdm(jobs, desc="benchmark", unit="run"):
         ref = reference(math.radians(phi), load)
         ph = math.radians(phi)
@@ -267,9 +298,10 @@ def main(argv=None) -> int:
         elif name.startswith("PyElastica"):
             r = run_pyelastica("shifted" if "shifted" in name else "default", ph, load, n, ref, max_time=None)
         else:
-            r = run_bvp(ph, load, n, ref)
-        label = f"tol {n:g}" if name == "scipy solve_bvp" else f"N={n}"
-        rows.append({"solver": name, "phi_deg": phi, "load": load, "segments": None if name == "scipy solve_bvp" else n,
+            r = run_bvp(ph, load, n, ref, seeded="closed-form" in name)
+        bvp = name.startswith("scipy solve_bvp")
+        label = f"tol {n:g}" if bvp else f"N={n}"
+        rows.append({"solver": name, "phi_deg": phi, "load": load, "segments": None if bvp else n,
                      "label": label, **r})
     total = time.perf_counter() - t0
 
@@ -299,6 +331,13 @@ def main(argv=None) -> int:
             ratio = bvp3[0]["wall_time_s"] / ours["wall_time_s"]
             targets.append(("faster than solve_bvp at tol 1e-3 (ratio solve_bvp / ours)", ratio > 1.0,
                             f"{ratio:.2f}× ({bvp3[0]['wall_time_s'] * 1e3:.2f} ms vs {ours['wall_time_s'] * 1e3:.2f} ms)"))
+        seeded = [r for r in rows if r["solver"] == "scipy solve_bvp (closed-form start)" and r["phi_deg"] == 135.0
+                  and r["load"] == 10.0]
+        if seeded:
+            ratio = seeded[0]["wall_time_s"] / ours["wall_time_s"]
+            targets.append(("faster than solve_bvp from the closed-form shape (101 nodes, tol 1e-6; ratio solve_bvp / ours)",
+                            ratio > 1.0, f"{ratio:.2f}× ({seeded[0]['wall_time_s'] * 1e3:.2f} ms vs "
+                                         f"{ours['wall_time_s'] * 1e3:.2f} ms)"))
         if "warm_resolve_time_s" in ours:
             targets.append(("warm re-solve after a 1° field change ≤ 0.5 ms", ours["warm_resolve_time_s"] <= 0.0005,
                             f"{ours['warm_resolve_time_s'] * 1e3:.2f} ms, {ours['warm_resolve_iterations']} iterations"))

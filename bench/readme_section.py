@@ -37,6 +37,16 @@ def _row(rows, solver, phi, load, label):
                  and r["label"] == label), None)
 
 
+def _slowest(batch) -> str:
+    """Where a batch's slowest rods are (``iterations_by_field_angle`` of bench/scaling.py)."""
+    bands = batch.get("iterations_by_field_angle")
+    if not bands:
+        return ""
+    parts = [f"{b['phi_deg'][0]}–{b['phi_deg'][1]}°: {b['iterations_median']:.0f} / {b['iterations_max']}" for b in bands]
+    return ("; by field angle (median / max iterations) " + ", ".join(parts) + ": the slowest rods are the "
+            "near-antiparallel ones, whose straight start lies near a saddle and whose tip turns through almost 180°")
+
+
 def _targets(data):
     return "\n".join(f"| {t['target']} | {'yes' if t['holds'] else '**no**'} | {t['measured']} |" for t in data["targets"])
 
@@ -65,7 +75,8 @@ def section() -> str:
             "| --- | --- | --- | --- | --- | --- |"]
     for solver, label in [("warp_rods implicit", f"N={n}") for n in (25, 100, 400, 2000)] + [
             ("warp_rods FIRE", "N=100"), ("PyElastica (shifted clamp)", "N=100"), ("PyElastica (default clamp)", "N=50"),
-            ("scipy solve_bvp", "tol 0.001"), ("scipy solve_bvp", "tol 1e-07")]:
+            ("scipy solve_bvp", "tol 0.001"), ("scipy solve_bvp", "tol 1e-07"),
+            ("scipy solve_bvp (closed-form start)", "tol 1e-06")]:
         r = _row(rows, solver, 135.0, 10.0, label)
         if r:
             out.append(f"| {solver} | {label} | {_ms(r['wall_time_s'])} | {r['iterations']:,} | "
@@ -148,7 +159,8 @@ def section() -> str:
                        f"{100 * share:.0f} % of the kernel time) times the iterations a cold start needs from "
                        f"the straight rod at full load ({pr['iterations']} here, flat in N); a batch runs as many "
                        f"iterations as its slowest rod ({big['iterations_max']}, median "
-                       f"{big['iterations_median']:.0f}, for {big['rods']:,} random fields up to antiparallel).")
+                       f"{big['iterations_median']:.0f}, for {big['rods']:,} random fields up to antiparallel)"
+                       + _slowest(big) + ".")
         out.append("")
     out += ["![scaling](bench/results/scaling.png)", ""]
     return "\n".join(_wrap(line) for line in out)

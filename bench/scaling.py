@@ -88,8 +88,8 @@ def time_batch(count: int, n: int = 50, device: str = "cpu") -> dict:
     spec = CantileverSpec(segments=n)
     t0 = time.perf_counter()
     model = cantilever_model(spec, rod_count=count, device=device)
-    control = model.control(planar_field(spec, np.radians(rng.uniform(10, 180, count)), rng.uniform(0.5, 20, count),
-                                         device))
+    phi_deg, loads = rng.uniform(10, 180, count), rng.uniform(0.5, 20, count)
+    control = model.control(planar_field(spec, np.radians(phi_deg), loads, device))
     solver = wr.SolverImplicit(model)
     setup = time.perf_counter() - t0
     init, state = model.state(), model.state()
@@ -98,7 +98,16 @@ def time_batch(count: int, n: int = 50, device: str = "cpu") -> dict:
     t0 = time.perf_counter()
     r = solver.relax(state, control)
     wall = time.perf_counter() - t0
+    # where the slowest rods are: iterations by field angle (a near-antiparallel field starts the
+    # straight rod near a saddle, and its tip turns through almost 180°)
+    bands = []
+    for lo, hi in ((10, 90), (90, 150), (150, 170), (170, 178), (178, 180)):
+        m = (phi_deg >= lo) & (phi_deg < hi)
+        if m.any():
+            bands.append({"phi_deg": [lo, hi], "rods": int(m.sum()), "iterations_median": float(np.median(r.iterations[m])),
+                          "iterations_max": int(r.iterations[m].max())})
     return {"rods": count, "segments": n, "wall_time_s": wall, "rods_per_second": count / wall,
+            "iterations_by_field_angle": bands,
             "setup_time_s": setup, "iterations_max": int(r.iterations.max()),
             "iterations_median": float(np.median(r.iterations)), "converged": int(np.count_nonzero(r.status_codes == 1)),
             "memory_bytes": warp_bytes(model, solver, state, init)}
