@@ -130,6 +130,14 @@ def _inside_everywhere(lumen, centerline, radius):
     return bool(np.all(q.inside)), float(np.min(q.clearance) - radius)
 
 
+def _brute_inside(lumen, centerline, radius):
+    """Independent check (tests/_brute_inside.py: numpy point–triangle distances at points ≤ r/2
+    apart, winding number of node 0; not the package's clearance routine)."""
+    from _brute_inside import BruteWall
+
+    return BruteWall(lumen.vertices, lumen.faces).rod_inside(np.asarray(centerline), radius)
+
+
 def test_default_phantom_reaches_the_aneurysm(tmp_path):
     out = tmp_path / "nav.json"
     code = scene.main(["--test", "--viewer", "null", "--quiet", "--json", str(out), "--plot", str(tmp_path / "nav.png")])
@@ -143,8 +151,8 @@ def test_default_phantom_reaches_the_aneurysm(tmp_path):
 
     case = phantom_case(0, "aneurysm")
     ext = case.lumen.extend_opening(case.inlet.index, data["rod_length_m"] + 0.02)
-    inside, clear = _inside_everywhere(ext, data["final_centerline_m"], data["rod_radius_m"])
-    assert inside and clear > -1e-9, clear  # float64 query: 1e-9 m covers the float32 BVH's face choice
+    inside, clear = _brute_inside(ext, data["final_centerline_m"], data["rod_radius_m"])
+    assert inside and clear > -0.01 * data["rod_radius_m"], clear  # δ = 1 % r: the sampling rule's dip
 
 
 def test_open_aortic_arch_in_mm_from_the_iliac_to_a_carotid(tmp_path):
@@ -168,8 +176,8 @@ def test_open_aortic_arch_in_mm_from_the_iliac_to_a_carotid(tmp_path):
     lumen = load_lumen(path, units="mm")
     k = int(np.argmin([np.linalg.norm(o.center - np.asarray(info["iliac_center"]) * 1e-3) for o in lumen.openings]))
     ext = lumen.extend_opening(k, data["rod_length_m"] + 0.02)
-    inside, clear = _inside_everywhere(ext, data["final_centerline_m"], data["rod_radius_m"])
-    assert inside and clear > -1e-9, clear
+    inside, clear = _brute_inside(ext, data["final_centerline_m"], data["rod_radius_m"])
+    assert inside and clear > -0.01 * data["rod_radius_m"], clear
 
 
 def test_brute_force_inside_check_sees_an_edge_through_a_thin_septum():
