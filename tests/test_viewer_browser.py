@@ -237,3 +237,67 @@ def test_dragging_the_magnet_gizmo_in_chromium_reports_the_pose(tmp_path):
         np.testing.assert_allclose(viewer.handles["magnet"].position, controls.magnet_position * 1e3, atol=1e-6)
     finally:
         viewer.close()
+
+
+def test_clicking_the_vessel_in_chromium_picks_the_target_there(tmp_path):
+    """With "Pick the target by a click" checked in the browser, a real mouse click on the vessel
+    (at the projected pixel of a point of its centerline, the bend's middle) reaches the controls as
+    the camera's ray (viser's click event, display units → metres); the target it selects
+    (``warp_rods.vessels.pick.target_on_ray``) lies inside the vessel within a lumen radius of the
+    clicked centerline point. Would catch a ray left in display units, a click that never arrives,
+    or a pick that lands on the wall or in the background."""
+    chromium = shutil.which("chromium")
+    if chromium is None:
+        reason = "chromium not found on PATH (install Debian's package: apt-get install -y chromium)"
+        print(f"SKIPPED: {reason}", file=sys.stderr)
+        pytest.skip(reason)
+    from playwright.sync_api import sync_playwright
+
+    from warp_rods.vessels import Lumen
+    from warp_rods.vessels.pick import target_on_ray
+
+    center = bent_centerline()
+    vertices, faces, caps = bent_tube(center, LUMEN_RADIUS)
+    model, pos = rod_model(center)
+    state = model.state()
+    place_rod(model, state, pos)
+    viewer = ViewerViser(model, port=0, scale=1e3)
+    try:
+        viewer.frame(np.array([vertices.min(0), vertices.max(0)]), points=vertices[np.unique(faces[~caps])])
+        viewer.set_vessel(vertices, faces, cap_faces=caps, frame=False)
+        viewer.update(state)
+        controls = viewer.add_controls(motion="pause")
+        aim = center[len(center) // 2]
+        (x, y), = project(viewer, aim[None], WIDTH, HEIGHT)[0]
+        assert 0 < x < PANEL_X and 0 < y < HEIGHT
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=chromium, headless=True,
+                                        args=["--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader"])
+            page = browser.new_page(viewport={"width": WIDTH, "height": HEIGHT})
+            page.goto(viewer.url)
+            page.get_by_text("Connected").wait_for(timeout=20000)
+            close = page.locator(".mantine-Notification-closeButton")
+            if close.count():
+                close.first.click()
+            settled(page, lambda img: int((img[:, :PANEL_X] < 250).sum()))
+            page.get_by_text("Pick the target by a click").click()
+            deadline = time.perf_counter() + 10.0
+            while not controls.pick_armed and time.perf_counter() < deadline:
+                time.sleep(0.05)
+            assert controls.pick_armed, "the checkbox did not reach the controls"
+            page.mouse.click(x, y)
+            deadline = time.perf_counter() + 10.0
+            ray = None
+            while ray is None and time.perf_counter() < deadline:
+                ray = controls.take_pick()
+                time.sleep(0.05)
+            page.screenshot(path=str(tmp_path / "picked.png"))
+            browser.close()
+        assert ray is not None, "the click did not reach the controls"
+        assert not controls.pick_armed  # one click, one pick
+        lumen = Lumen.from_arrays(vertices, faces, cap_faces=caps)
+        target = target_on_ray(lumen, *ray, min_clearance=0.3e-3)
+        assert np.linalg.norm(target - aim) < LUMEN_RADIUS, (target, aim)
+        assert float(lumen.query(target[None]).clearance[0]) > 0.5 * LUMEN_RADIUS
+    finally:
+        viewer.close()
