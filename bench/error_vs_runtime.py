@@ -133,46 +133,9 @@ def run_pyelastica(clamp, phi, load, n, ref, max_time):
     }
 
 
-def solve_bvp_planar(phi, load, tol):
-    """scipy solve_bvp on θ'' = −Λ sin(φ − θ), x' = cos θ, y' = sin θ with an analytic Jacobian, seeded
-    with the small-load shape (amplitude capped at φ; half of φ near the antiparallel case, so it
-    lands on the buckled branch): what a user would write for the planar problem."""
-    from scipy.integrate import solve_bvp
-
-    s = np.linspace(0.0, 1.0, 11)
-    amp = min(0.5 * load * math.sin(phi), phi) if phi < math.radians(170) else 0.5 * phi
-    th = amp * (2 * s - s * s)
-    y0 = np.vstack([th, amp * (2 - 2 * s), s, np.zeros_like(s)])
-
-    def f(_s, y):
-        return np.vstack([y[1], -load * np.sin(phi - y[0]), np.cos(y[0]), np.sin(y[0])])
-
-    def jac(_s, y):
-        n = y.shape[1]
-        j = np.zeros((4, 4, n))
-        j[0, 1] = 1.0
-        j[1, 0] = load * np.cos(phi - y[0])
-        j[2, 0] = -np.sin(y[0])
-        j[3, 0] = np.cos(y[0])
-        return j
-
-    def bc(ya, yb):
-        return np.array([ya[0], yb[1], ya[2], ya[3]])
-
-    return solve_bvp(f, bc, s, y0, fun_jac=jac, tol=tol, max_nodes=100_000)
-
-
-def solve_bvp_seeded(phi, load, tol, nodes: int = 101):
-    """scipy solve_bvp on the same ODE started from the closed-form shape itself (θ(s), θ'(s), x, y
-    on ``nodes`` points, ``analytic.elastica.centerline``, computed outside the timed call): the
-    best start a user could give it, so the comparison does not favour a cold start."""
-    from scipy.integrate import solve_bvp
-
-    from analytic.elastica import centerline
-
-    xy, th = centerline(phi, load, num_points=nodes)
-    s = np.linspace(0.0, 1.0, nodes)
-    y0 = np.vstack([th, np.gradient(th, s), xy[:, 0], xy[:, 1]])
+def planar_ode(phi, load):
+    """(f, jac, bc) of the planar elastica θ'' = −Λ sin(φ − θ), x' = cos θ, y' = sin θ (y = [θ, θ', x,
+    y]; clamped at s = 0, free at s = 1) for scipy's solve_bvp, with the analytic Jacobian."""
 
     def f(_s, y):
         return np.vstack([y[1], -load * np.sin(phi - y[0]), np.cos(y[0]), np.sin(y[0])])
@@ -188,6 +151,35 @@ def solve_bvp_seeded(phi, load, tol, nodes: int = 101):
     def bc(ya, yb):
         return np.array([ya[0], yb[1], ya[2], ya[3]])
 
+    return f, jac, bc
+
+
+def solve_bvp_planar(phi, load, tol):
+    """scipy solve_bvp seeded with the small-load shape (amplitude capped at φ; half of φ near the
+    antiparallel case, so it lands on the buckled branch): what a user would write for the planar
+    problem."""
+    from scipy.integrate import solve_bvp
+
+    s = np.linspace(0.0, 1.0, 11)
+    amp = min(0.5 * load * math.sin(phi), phi) if phi < math.radians(170) else 0.5 * phi
+    th = amp * (2 * s - s * s)
+    y0 = np.vstack([th, amp * (2 - 2 * s), s, np.zeros_like(s)])
+    f, jac, bc = planar_ode(phi, load)
+    return solve_bvp(f, bc, s, y0, fun_jac=jac, tol=tol, max_nodes=100_000)
+
+
+def solve_bvp_seeded(phi, load, tol, nodes: int = 101):
+    """scipy solve_bvp started from the closed-form shape itself (θ(s), θ'(s), x, y on ``nodes``
+    points, ``analytic.elastica.centerline``, computed outside the timed call): the best start a
+    user could give it, so the comparison does not favour a cold start. Returns the timed call."""
+    from scipy.integrate import solve_bvp
+
+    from analytic.elastica import centerline
+
+    xy, th = centerline(phi, load, num_points=nodes)
+    s = np.linspace(0.0, 1.0, nodes)
+    y0 = np.vstack([th, np.gradient(th, s), xy[:, 0], xy[:, 1]])
+    f, jac, bc = planar_ode(phi, load)
     return lambda: solve_bvp(f, bc, s, y0, fun_jac=jac, tol=tol, max_nodes=100_000)
 
 
