@@ -62,6 +62,30 @@ def band(pixels: np.ndarray, radius: float) -> np.ndarray:
     return mask
 
 
+def chromium_or_skip() -> str:
+    """Debian's chromium executable, or skip the test saying why."""
+    chromium = shutil.which("chromium")
+    if chromium is None:
+        reason = "chromium not found on PATH (install Debian's package: apt-get install -y chromium)"
+        print(f"SKIPPED: {reason}", file=sys.stderr)
+        pytest.skip(reason)
+    return chromium
+
+
+def open_viewer(p, chromium: str, url: str):
+    """(browser, page): headless Chromium (software WebGL) showing the viewer at ``url``, its
+    websocket connected and the "software WebGL" notice closed."""
+    browser = p.chromium.launch(executable_path=chromium, headless=True,
+                                args=["--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader"])
+    page = browser.new_page(viewport={"width": WIDTH, "height": HEIGHT})
+    page.goto(url)
+    page.get_by_text("Connected").wait_for(timeout=20000)  # the websocket is up
+    close = page.locator(".mantine-Notification-closeButton")
+    if close.count():
+        close.first.click()
+    return browser, page
+
+
 def screenshot(page) -> np.ndarray:
     import io
 
@@ -88,11 +112,7 @@ def settled(page, count, timeout=90.0) -> np.ndarray:
 
 
 def test_viewer_draws_the_vessel_and_rod_in_chromium_and_insert_moves_it(tmp_path):
-    chromium = shutil.which("chromium")
-    if chromium is None:
-        reason = "chromium not found on PATH (install Debian's package: apt-get install -y chromium)"
-        print(f"SKIPPED: {reason}", file=sys.stderr)
-        pytest.skip(reason)
+    chromium = chromium_or_skip()
     from playwright.sync_api import sync_playwright
 
     center = bent_centerline()
@@ -106,14 +126,7 @@ def test_viewer_draws_the_vessel_and_rod_in_chromium_and_insert_moves_it(tmp_pat
         viewer.frame(np.array([vertices.min(0), vertices.max(0)]), points=vertices[np.unique(faces[walls])])
         controls = viewer.add_controls(increment_mm=1.0, motion="pause")
         with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=chromium, headless=True,
-                                        args=["--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader"])
-            page = browser.new_page(viewport={"width": WIDTH, "height": HEIGHT})
-            page.goto(viewer.url)
-            page.get_by_text("Connected").wait_for(timeout=20000)  # the websocket is up
-            close = page.locator(".mantine-Notification-closeButton")  # "software WebGL" notice
-            if close.count():
-                close.first.click()
+            browser, page = open_viewer(p, chromium, viewer.url)
 
             empty = settled(page, lambda img: int((img[:, :PANEL_X] < 250).sum()))
 
@@ -181,11 +194,7 @@ def test_dragging_the_magnet_gizmo_in_chromium_reports_the_pose(tmp_path):
     """A real mouse drag on the gizmo's translation arrow (found by projecting the gizmo's local x
     axis with the initial camera) reaches ``controls.magnet_position`` and the ``on_magnet_pose``
     callback; the scene then moves the field, and the gizmo follows."""
-    chromium = shutil.which("chromium")
-    if chromium is None:
-        reason = "chromium not found on PATH (install Debian's package: apt-get install -y chromium)"
-        print(f"SKIPPED: {reason}", file=sys.stderr)
-        pytest.skip(reason)
+    chromium = chromium_or_skip()
     from playwright.sync_api import sync_playwright
 
     from warp_rods.fields import Cylinder, MagnetField
@@ -210,11 +219,7 @@ def test_dragging_the_magnet_gizmo_in_chromium_reports_the_pose(tmp_path):
         grab = start + field.rotation[0] @ np.array([0.7 * gizmo_scale_m, 0.0, 0.0])  # on the local-x arrow
         (x, y), = project(viewer, grab[None], WIDTH, HEIGHT)[0]
         with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=chromium, headless=True,
-                                        args=["--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader"])
-            page = browser.new_page(viewport={"width": WIDTH, "height": HEIGHT})
-            page.goto(viewer.url)
-            page.get_by_text("Connected").wait_for(timeout=20000)
+            browser, page = open_viewer(p, chromium, viewer.url)
             settled(page, lambda img: int((img[:, :PANEL_X] < 250).sum()))
             page.mouse.move(x, y)
             page.mouse.down()
@@ -246,11 +251,7 @@ def test_clicking_the_vessel_in_chromium_picks_the_target_there(tmp_path):
     (``warp_rods.vessels.pick.target_on_ray``) lies inside the vessel within a lumen radius of the
     clicked centerline point. Would catch a ray left in display units, a click that never arrives,
     or a pick that lands on the wall or in the background."""
-    chromium = shutil.which("chromium")
-    if chromium is None:
-        reason = "chromium not found on PATH (install Debian's package: apt-get install -y chromium)"
-        print(f"SKIPPED: {reason}", file=sys.stderr)
-        pytest.skip(reason)
+    chromium = chromium_or_skip()
     from playwright.sync_api import sync_playwright
 
     from warp_rods.vessels import Lumen
@@ -271,14 +272,7 @@ def test_clicking_the_vessel_in_chromium_picks_the_target_there(tmp_path):
         (x, y), = project(viewer, aim[None], WIDTH, HEIGHT)[0]
         assert 0 < x < PANEL_X and 0 < y < HEIGHT
         with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=chromium, headless=True,
-                                        args=["--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader"])
-            page = browser.new_page(viewport={"width": WIDTH, "height": HEIGHT})
-            page.goto(viewer.url)
-            page.get_by_text("Connected").wait_for(timeout=20000)
-            close = page.locator(".mantine-Notification-closeButton")
-            if close.count():
-                close.first.click()
+            browser, page = open_viewer(p, chromium, viewer.url)
             settled(page, lambda img: int((img[:, :PANEL_X] < 250).sum()))
             page.get_by_text("Pick the target by a click").click()
             deadline = time.perf_counter() + 10.0
