@@ -105,8 +105,9 @@ def contact_path_kernel(
     energy: wp.array(dtype=f64),
     energy_abs: wp.array(dtype=f64),
 ):
-    """Infinite energy for a rod one of whose samples' centerline crossed a wall on the way x0 → x
-    (float64, the same swept routine as the step limit with radius 0)."""
+    """Infinite energy for a rod one of whose samples' surface touches a wall on its straight way
+    x0 → x to the trial the solver actually takes (the retraction at a·δ, not the straight chord
+    the step limit certified): the same float64 swept-sphere routine and radius r as the step limit."""
     i = wp.tid()
     e = sample_edge[i]
     rod = edge_rod[e]
@@ -117,9 +118,10 @@ def contact_path_kernel(
     p0 = sample_point(x0, a, s)
     dv = sample_point(x, a, s) - p0
     length = wp.length(dv)
-    if length <= f64(0.0) or length <= safe_move[i]:
-        return  # not moved, or closer to p0 than any wall: nothing crossed
-    if first_wall_contact(w, p0, dv, f64(0.0)) <= f64(1.0):
+    r = edge_radius[e]
+    if length <= f64(0.0) or length <= safe_move[i] - r:
+        return  # not moved, or shorter than its clearance (safe_move − r): the sphere touches nothing
+    if first_wall_contact(w, p0, dv, r) <= f64(1.0):
         wp.atomic_add(energy, rod, INF)
         wp.atomic_add(energy_abs, rod, INF)
 
