@@ -59,7 +59,7 @@ class WallCheck:
     def clearance(self, points: np.ndarray, *, signed: bool = True, reach: float | None = None) -> np.ndarray:
         """g = wall distance − rod radius [m] for ``points`` (M, 3). ``reach`` [m]: only walls within
         this distance are looked for (the BVH search stays local, ~20× faster); farther points get
-        g = reach − r. ``signed``: the side from the winding number (slower)."""
+        g = reach − r. ``signed``: the side from the capped surface's pseudo-normal (slower)."""
         p = np.ascontiguousarray(points, dtype=np.float64)
         m = len(p)
         if m > self.capacity:
