@@ -204,10 +204,11 @@ class Insertion:
         return np.concatenate([x, 0.5 * (x[:-1] + x[1:])])
 
     def clearance(self, *, signed: bool = True) -> np.ndarray:
-        """Wall distance minus rod radius at :meth:`samples` [m], from :class:`WallCheck` (independent
-        of the contact term's kernels), looked for within ``check_reach`` (farther: g = reach − r);
-        negative where the surface is outside. ``signed``: the nodes are also classified by side (the
-        pseudo-normal of the capped surface's closest feature), and a node whose centre left the lumen counts as minus its distance minus r."""
+        """Wall distance minus rod radius at :meth:`samples` [m], from :class:`WallCheck` (the
+        package's one clearance routine, on the insertion's own check points), looked for within
+        ``check_reach`` (farther: g = reach − r); negative where the surface is outside. ``signed``:
+        the nodes are also classified by side (the pseudo-normal of the capped surface's closest
+        feature), and a node whose centre left the lumen counts as minus its distance minus r."""
         g = self.wallcheck.clearance(self.samples(), signed=False, reach=self.check_reach)
         if signed:
             node = self.wallcheck.clearance(self.state.x.numpy(), signed=True, reach=self.check_reach)
