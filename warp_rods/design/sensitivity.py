@@ -92,6 +92,18 @@ def refactor(solver, state, control, terms) -> None:
                        solver.delta_d_delta], device=m.device)
 
 
+def factor_is_probe(solver) -> bool:
+    """True when ``solver.factor`` holds the plain Hessian H (no damping) with positive pivots for
+    every rod: the last iteration of every rod was the stability probe (``MODE_PROBE``) of a
+    converged relaxation. Then :func:`refactor` is not needed (the factor belongs to the probe's
+    state, one Newton correction at the residual tolerance before the returned state)."""
+    from ..solvers.result import CONVERGED
+
+    mode = solver.mode.numpy()
+    return bool(np.all(mode == int(MODE_PROBE)) and np.all(solver.negative_pivots.numpy() == 0)
+                and np.all(solver.status.numpy() == CONVERGED))
+
+
 def factor_solve(solver, control, rhs: np.ndarray) -> np.ndarray:
     """H⁻¹ rhs with the solver's current factor; ``rhs`` (dof_count,) or (dof_count, P);
     ``control``: the one relaxed under (its ``dof_fixed`` mask says which DOFs are held).
@@ -136,13 +148,26 @@ def uniform_field_columns(model, state) -> np.ndarray:
     from ..fields import UniformField
     from ..terms.magnetic import MagneticTerm
 
+    from ..terms import Assembly
+
+    cache = getattr(model, "_unit_field_columns", None)
+    if cache is None:
+        # one term, three unit-field controls, one assembly: made once per model (~1 ms of host
+        # allocation per call otherwise)
+        controls = []
+        for k in range(3):
+            e = np.zeros(3)
+            e[k] = 1.0
+            controls.append(model.control(UniformField(e, model.rod_count, model.device)))
+        cache = (MagneticTerm(), controls, Assembly(model), wp.ones(model.rod_count, dtype=wp.int32, device=model.device))
+        model._unit_field_columns = cache
+    term, controls, asm, active = cache
     cols = np.empty((model.dof_count, 3))
-    term = MagneticTerm()
-    for k in range(3):
-        e = np.zeros(3)
-        e[k] = 1.0
-        control = model.control(UniformField(e, model.rod_count, model.device))
-        cols[:, k] = _gradient(model, state, control, [term])
+    for k, control in enumerate(controls):
+        asm.zero(hessian=False)
+        term.begin_step(model, state, control, active)
+        term.evaluate(model, state, control, asm, active, False)
+        cols[:, k] = asm.grad.numpy()
     return cols
 
 
@@ -193,5 +218,5 @@ def tip_jacobian(model, state, dq_dp: np.ndarray, rod: int = 0) -> tuple[np.ndar
     return tip, dt
 
 
-__all__ = ["equilibrium_sensitivity", "factor_solve", "factor_solve_kernel", "field_parameter_columns", "refactor",
+__all__ = ["equilibrium_sensitivity", "factor_is_probe", "factor_solve", "factor_solve_kernel", "field_parameter_columns", "refactor",
            "tip_jacobian", "uniform_field_columns"]

@@ -42,12 +42,14 @@ def heading_error(t: np.ndarray, d: np.ndarray, max_angle: float) -> tuple[np.nd
 def tip_sensitivity(insertion, source: str, field, params: np.ndarray | None = None,
                     scale: float = 1.0, refresh: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """(J_t (3, P), J_x (3, P)): tip tangent and tip position sensitivities at the insertion's
-    current (converged) equilibrium, from its solver's factor. ``source="uniform"``: P = 3 (per
+    current (converged) equilibrium, from its solver's factor (``refresh``: factored again at the
+    state unless the last relaxation ended on a positive definite stability probe, whose factor is
+    the plain Hessian already, :func:`~warp_rods.design.sensitivity.factor_is_probe`). ``source="uniform"``: P = 3 (per
     tesla). ``"magnet"``: ``params`` = (position (3) [m], unit axis (3)) of the dipole ``field``,
     P = 6, position columns per ``scale`` metres. Raises ``ValueError`` when the factor is not
     positive definite (a marginally stable equilibrium)."""
-    from ..design.sensitivity import (equilibrium_sensitivity, field_parameter_columns, refactor, tip_jacobian,
-                                      uniform_field_columns)
+    from ..design.sensitivity import (equilibrium_sensitivity, factor_is_probe, field_parameter_columns, refactor,
+                                      tip_jacobian, uniform_field_columns)
 
     m, st, ctl = insertion.model, insertion.state, insertion.control
     if source == "uniform":
@@ -63,10 +65,12 @@ def tip_sensitivity(insertion, source: str, field, params: np.ndarray | None = N
         steps = np.array([1e-5 * scale] * 3 + [1e-5] * 3)
         cols = field_parameter_columns(m, st, ctl, set_params, p, steps)
         cols[:, :3] *= scale
-    if refresh:
+    if refresh and not factor_is_probe(insertion.solver):
         # the plain Hessian at the equilibrium: the factor the solver's last iteration left may
         # carry its Levenberg damping (a relaxation that ended on rejected, damped steps), which
-        # stiffens H and shrinks dq/dp
+        # stiffens H and shrinks dq/dp. A relaxation that ended on its stability probe left H
+        # itself, positive definite (at the probe's state, one Newton correction at the residual
+        # tolerance before the returned one): that factor is used as it is
         refactor(insertion.solver, st, ctl, insertion.terms)
     dq = equilibrium_sensitivity(insertion.solver, ctl, cols)
     jx, jt = tip_jacobian(m, st, dq)

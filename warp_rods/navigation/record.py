@@ -42,6 +42,33 @@ def insertion_force(insertion) -> float:
     return float(np.dot(r["force"], insertion.axis))
 
 
+def increment_forces(insertion) -> tuple[float, float, float]:
+    """(largest nodal wall force, sum of nodal wall force magnitudes, insertion force) [N] at the
+    current state: :func:`wall_forces` and :func:`insertion_force` with the contact term evaluated
+    once for both (its total nodal force, :meth:`~warp_rods.terms.contact.ContactTerm.wall_force`),
+    the other external terms once (the clamp's reaction: minus the external load, as
+    :func:`warp_rods.analysis.base_reaction`)."""
+    c = insertion.contact
+    if c is None or not hasattr(c, "wall_force"):
+        cmax, ctot = wall_forces(insertion)
+        return cmax, ctot, insertion_force(insertion)
+    from ..analysis.checks import evaluate
+
+    m, st, ctl = insertion.model, insertion.state, insertion.control
+    f = np.asarray(c.wall_force(m, st, ctl), float)  # (node_count, 3)
+    mag = np.linalg.norm(f, axis=1)
+    sl = m.rod_slice(0)
+    load = f[sl].sum(axis=0)  # the external load on rod 0: the wall's ...
+    others = [t for t in insertion.terms if not t.internal and t is not c]
+    if others:
+        _, g, _ = evaluate(m, st, ctl, others, hessian=False)
+        ds = int(m.topology.dof_start[0])
+        n = int(m.rod_segments_np[0])
+        g = g[ds : ds + 4 * n + 3]
+        load = load - np.array([g[4 * k : 4 * k + 3] for k in range(n + 1)]).sum(axis=0)  # ... and the field's
+    return float(mag.max(initial=0.0)), float(mag.sum()), float(np.dot(-load, insertion.axis))
+
+
 def field_at_tip(field, tip) -> np.ndarray:
     """B [T] of ``field`` at ``tip`` (3,) [m]."""
     from ..fields import field_at
@@ -57,8 +84,7 @@ def increment_row(nav, cmd, events: list[str], forces: bool = True) -> dict:
     tip = nav.tip
     magnet = nav.source == "magnet" and cmd is not None
     if forces and ins.contact is not None:
-        cmax, ctot = wall_forces(ins)
-        push = insertion_force(ins)
+        cmax, ctot, push = increment_forces(ins)
     else:
         cmax = ctot = push = None
     b = field_at_tip(nav.field, tip) if magnet else (None if cmd is None else np.asarray(cmd.field, float))
@@ -95,4 +121,4 @@ def history_columns(rows: list[dict]) -> dict:
     return {COLUMNS[k]: [r[k] for r in rows] for k in COLUMNS}
 
 
-__all__ = ["COLUMNS", "wall_forces", "insertion_force", "field_at_tip", "increment_row", "history_columns"]
+__all__ = ["COLUMNS", "increment_forces", "wall_forces", "insertion_force", "field_at_tip", "increment_row", "history_columns"]

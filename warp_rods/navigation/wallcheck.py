@@ -34,8 +34,14 @@ def wall_clearance_kernel(
     p = points[i]
     found, d, q, outside, rim, f, region, k0, k1 = wall_clearance(wall, p, max_dist)
     if with_sign != 0:
-        # the side of the capped surface (as Lumen.query): outside beyond a cap too
-        sf, sd, sq, s_out, s_rim, s_f, s_region, s0, s1 = wall_clearance(full, p, f64(1.0e30))
+        # the side of the capped surface (as Lumen.query): outside beyond a cap too. The capped
+        # surface holds the wall's faces, so its nearest face is no farther than the wall face
+        # found: a query bounded by that distance finds the same nearest face as an unbounded
+        # one, at a fraction of the cost (unbounded only for a point with no wall within reach)
+        bound = f64(1.0e30)
+        if found != 0:
+            bound = d
+        sf, sd, sq, s_out, s_rim, s_f, s_region, s0, s1 = wall_clearance(full, p, bound)
         if s_out != 0:
             d = -d
     clearance[i] = d - radius

@@ -28,7 +28,8 @@ g* ≈ 100·ĝ/(Λ N S) (≈ ĝ/14 at Λ = 10, N = 20, S = 7). Measured: κ = E�
 not a straight line) moved samples by more than the gap, and the solve stalled (> 500
 iterations); 100× converged in 83 iterations.
 
-Sampling rule: S = ⌈h/√(8 R_min δ)⌉ points per edge of length h, with δ = ``depth_fraction``·r
+Sampling rule: S = ⌈h/√(8 R_min δ)⌉ points on each edge of length h (per edge: a rod's short
+edges get fewer than its long ones, the spacing bound is the same), with δ = ``depth_fraction``·r
 (default 1 %) and R_min = ``wall_radius`` (default 1 mm, the smallest convex wall curvature radius
 of vessels of 2–5 mm diameter, e.g. a carina or the inner side of a bend): between two samples
 that both clear a convex wall of radius ≥ R_min, the chord dips into it by at most Δ²/(8R_min) ≤ δ.
@@ -143,6 +144,7 @@ class ContactTerm(Term):
         self.samples_per_edge = None if samples_per_edge is None else int(samples_per_edge)
         self.conservative = self.friction == 0.0
         self._model = None
+        self._lag_pending = None
         self._origin_x = None
         self._trial_x = None
 
@@ -177,12 +179,16 @@ class ContactTerm(Term):
                                  f"(the no-tunnelling check needs overlapping sample spheres): use >= "
                                  f"{int(np.ceil(rl[j] / (2 * radius[j])))} (or leave it unset for the sampling rule); "
                                  f"{len(bad)} edge(s) affected")
+            edge_samples = np.full(len(rl), self.samples_per_edge, dtype=np.int64)
         else:
-            per_edge = np.array([int(np.max(np.ceil(rl[model.edge_slice(k)] / spacing[model.edge_slice(k)] - 1e-9)))
-                                 for k in range(rc)])
-            per_edge = np.maximum(per_edge, 1)
+            # the rule per edge: a short edge (the graded tip) needs fewer samples than the rod's
+            # longest one, at the same spacing bound
+            edge_samples = np.maximum(np.ceil(rl / spacing - 1e-9), 1).astype(np.int64)
+            per_edge = np.array([int(edge_samples[model.edge_slice(k)].max()) for k in range(rc)])
+        #: samples per edge (edge_count,); ``per_edge``: the largest per rod
+        self.edge_samples = edge_samples
         self.per_edge = per_edge
-        node, s, w, edge, rod = build_samples(model, per_edge)
+        node, s, w, edge, rod = build_samples(model, edge_samples)
         self.sample_count = len(node)
         self._sample_rod = rod
         self._sample_node, self._sample_edge, self._sample_s_np = node, edge, s
@@ -219,24 +225,44 @@ class ContactTerm(Term):
             raise ValueError("control has no contact_reference: make the control with model.control()")
         return ref
 
-    def _launch_eval(self, model, state, control, grad, band, energy, energy_abs, active, parts, with_grad, hessian):
+    def _launch_eval(self, model, state, control, grad, band, energy, energy_abs, active, parts, with_grad, hessian,
+                     lag=0):
         wp.launch(contact_eval_kernel, dim=self.sample_count,
                   inputs=[self._wall, state.x, self._reference(model, control),
                           self.sample_node, self.sample_s, self.sample_w, self.sample_edge, model.edge_rod,
                           model.edge_radius, model.node_dof, self.rod_dhat, self.rod_kappa, self.rod_eps, self.lam,
-                          self.lag_normal, f64(self.friction), active, parts, with_grad, hessian],
+                          self.lag_normal, f64(self.friction), active, parts, with_grad, hessian, int(lag)],
                   outputs=[grad, band, energy, energy_abs, self._near_clear], device=model.device)
         if with_grad and parts % 2 == 1:
             self._near_for = state.x
 
+    def _launch_lag(self, model, x, active) -> None:
+        wp.launch(contact_lag_kernel, dim=self.sample_count,
+                  inputs=[self._wall, x, self.sample_node, self.sample_s,
+                          self.sample_w, self.sample_edge, model.edge_rod, model.edge_radius, self.rod_dhat,
+                          self.rod_kappa, active], outputs=[self.lam, self.lag_normal], device=model.device)
+
+    def _flush_lag(self, model) -> None:
+        """Take the friction lag that :meth:`begin_step` deferred, before anything else reads it."""
+        pending, self._lag_pending = self._lag_pending, None
+        if pending is not None:
+            self._launch_lag(model, *pending)
+
     # -- Term contract ------------------------------------------------------------------------
     def evaluate(self, model, state, control, out, active, hessian=True):
         self._setup(model)
+        pending = self._lag_pending
+        fuse = pending is not None and pending[0] is state.x and pending[1] is active
+        if fuse:
+            self._lag_pending = None  # taken in the evaluation's own kernel, from its barrier
+        else:
+            self._flush_lag(model)
         self._launch_eval(model, state, control, out.grad, out.band, out.energy, out.energy_abs, active, 3, 1,
-                          int(hessian))
+                          int(hessian), lag=int(fuse))
 
     def energy(self, model, state, control, energy, energy_abs, active):
         self._setup(model)
+        self._flush_lag(model)
         self._launch_eval(model, state, control, energy, self._dummy_band(model), energy, energy_abs, active, 3, 0,
                           0)
         if self._trial_x is not None and state.x is self._trial_x:
@@ -275,13 +301,14 @@ class ContactTerm(Term):
         self.begin_step(model, state, control, self._ones)
 
     def begin_step(self, model, state, control, active) -> None:
+        """Friction's lag (λ, n) at ``state``, deferred: the next :meth:`evaluate` on this same
+        state (the solver's, right after) takes it inside its own kernel from the barrier it
+        evaluates anyway (one wall query per sample instead of two); any other use of the lagged
+        data first launches the lag at ``state`` (:meth:`_flush_lag`). Same values either way."""
         self._setup(model)
         if self.friction == 0.0:
             return
-        wp.launch(contact_lag_kernel, dim=self.sample_count,
-                  inputs=[self._wall, state.x, self.sample_node, self.sample_s,
-                          self.sample_w, self.sample_edge, model.edge_rod, model.edge_radius, self.rod_dhat,
-                          self.rod_kappa, active], outputs=[self.lam, self.lag_normal], device=model.device)
+        self._lag_pending = (state.x, active)
 
     def limit_step(self, model, state, trial, control, limit, active) -> None:
         self._setup(model)
@@ -379,6 +406,24 @@ class ContactTerm(Term):
                          f"{where} has clearance {g[k]:.6g} m (surface distance to the wall; must be > 0)"
                          f"{first_node}; {len(bad)} sample(s) offending")
 
+    def wall_force(self, model, state, control) -> np.ndarray:
+        """The wall's total force on the rod at every node [N], (node_count, 3): normal + friction,
+        the sum of :meth:`contact_forces`' two parts, from one evaluation (friction's lag at
+        ``state`` taken in the same kernel)."""
+        self._setup(model)
+        dev = model.device
+        if getattr(self, "_force_buffers", None) is None:
+            self._force_buffers = (wp.zeros(model.dof_count, dtype=f64, device=dev),
+                                   wp.zeros(model.rod_count, dtype=f64, device=dev),
+                                   wp.zeros(model.rod_count, dtype=f64, device=dev), model.node_dof.numpy().copy())
+        grad, e, e2, nd = self._force_buffers
+        zero(grad)
+        self._flush_lag(model)
+        self._launch_eval(model, state, control, grad, self._dummy_band(model), e, e2, self._ones, 3, 1, 0,
+                          lag=int(self.friction > 0.0))
+        g = grad.numpy()
+        return -np.stack([g[nd], g[nd + 1], g[nd + 2]], axis=1)
+
     def contact_forces(self, model, state, control) -> tuple[np.ndarray, np.ndarray]:
         """Forces of the wall on the rod at every node [N], (node_count, 3) each: (normal, friction),
         = −∂E_barrier/∂x and −∂D/∂x with the friction data lagged at ``state``."""
@@ -388,10 +433,8 @@ class ContactTerm(Term):
         e = wp.zeros(model.rod_count, dtype=f64, device=dev)
         e2 = wp.zeros(model.rod_count, dtype=f64, device=dev)
         if self.friction > 0.0:
-            wp.launch(contact_lag_kernel, dim=self.sample_count,
-                      inputs=[self._wall, state.x, self.sample_node, self.sample_s,
-                              self.sample_w, self.sample_edge, model.edge_rod, model.edge_radius, self.rod_dhat,
-                              self.rod_kappa, self._ones], outputs=[self.lam, self.lag_normal], device=dev)
+            self._flush_lag(model)
+            self._launch_lag(model, state.x, self._ones)
         nd = model.node_dof.numpy()
         out = []
         for parts in (1, 2):

@@ -131,24 +131,32 @@ def samples_per_edge(edge_length, radius, wall_radius: float, depth_fraction: fl
 
 
 def build_samples(model, per_edge: np.ndarray):
-    """Sample layout for every rod: S_r points per edge at s = k/S_r (k = 0…S_r−1, k = 0 is the edge's
-    first node) plus each rod's last node. Weights are the trapezoid rule's arc lengths [m] (the
-    barrier is an energy per unit length, so refinement does not change the contact force).
+    """Sample layout for every rod: S_j points on edge j at s = k/S_j (k = 0…S_j−1, k = 0 is the
+    edge's first node) plus each rod's last node. ``per_edge``: S_j per edge (edge_count,), or one S
+    per rod (rod_count,, every edge of the rod alike). Weights are the trapezoid rule's arc lengths
+    [m] (the barrier is an energy per unit length, so refinement does not change the contact
+    force): h_j/S_j inside an edge, half of each neighbouring spacing at a node.
 
     Returns numpy arrays (node, s, weight, edge, rod) of length sample_count.
     """
     nodes, ss, ws, edges, rods = [], [], [], [], []
     rl = model.rest_length.numpy()
+    per_edge = np.asarray(per_edge, dtype=np.int64).reshape(-1)
+    per_rod = len(per_edge) != len(rl)  # (equal lengths: one edge per rod, the same either way)
     for r in range(model.rod_count):
         ns = int(model._node_start_np[r])
         es = int(model._edge_start_np[r])
         n = int(model.rod_segments_np[r])
-        s_count = int(per_edge[r])
         h = rl[es : es + n]
-        k = np.arange(s_count)
+        counts = np.full(n, int(per_edge[r])) if per_rod else per_edge[es : es + n]
+        prev = 0.0  # spacing of the previous edge's samples
         for j in range(n):
-            w = np.full(s_count, h[j] / s_count)
-            w[0] = 0.5 * (h[j] + (h[j - 1] if j > 0 else 0.0)) / s_count
+            s_count = int(counts[j])
+            k = np.arange(s_count)
+            spacing = h[j] / s_count
+            w = np.full(s_count, spacing)
+            w[0] = 0.5 * (spacing + prev)
+            prev = spacing
             nodes.append(np.full(s_count, ns + j))
             ss.append(k / s_count)
             ws.append(w)
@@ -156,7 +164,7 @@ def build_samples(model, per_edge: np.ndarray):
             rods.append(np.full(s_count, r))
         nodes.append([ns + n])
         ss.append([0.0])
-        ws.append([0.5 * h[-1] / s_count])
+        ws.append([0.5 * prev])
         edges.append([es + n - 1])
         rods.append([r])
     cat = np.concatenate

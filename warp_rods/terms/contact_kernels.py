@@ -61,6 +61,7 @@ def contact_eval_kernel(
     parts: int,
     with_grad: int,
     hessian: int,
+    lag: int,
     # outputs
     grad: wp.array(dtype=f64),
     band: wp.array2d(dtype=f64),
@@ -70,7 +71,9 @@ def contact_eval_kernel(
 ):
     """Barrier (parts & 1) and friction (parts & 2) energy, gradient and Hessian band per sample;
     with the gradient, also each sample's clearance to its nearest wall face, capped at ĝ
-    (``near_clear``, reused by the step limit on the same state)."""
+    (``near_clear``, reused by the step limit on the same state). ``lag`` (with parts = 3): first
+    take friction's lagged data (λ, n) at x from this very barrier evaluation, exactly what
+    :func:`contact_lag_kernel` writes, and use them (the lag fused into the evaluation)."""
     i = wp.tid()
     e = sample_edge[i]
     rod = edge_rod[e]
@@ -91,6 +94,12 @@ def contact_eval_kernel(
             near_clear[i] = dmin - r
             if invalid != 0:
                 near_clear[i] = f64(0.0)
+        if lag != 0:
+            lam[i] = f64(0.0)
+            force = wp.length(gb)
+            if invalid == 0 and force > f64(0.0):
+                lam[i] = w * force
+                lag_normal[i] = -gb / force
         if invalid != 0:
             wp.atomic_add(energy, rod, INF)
             wp.atomic_add(energy_abs, rod, INF)
