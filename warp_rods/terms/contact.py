@@ -48,7 +48,9 @@ quadratically for a sample resting on a convex mesh edge or vertex. Sample Hessi
 the edge's two nodes by the linear weights (1 − s, s): node-local blocks, inside the band.
 
 No tunnelling (``has_step_limit``): :meth:`ContactTerm.limit_step` follows each sample's straight
-path p0 → p1 from ``state`` to ``trial``: (1) a path shorter than the current clearance cannot
+path p0 → p1 from ``state`` to ``trial``: (0) a path inside the sample's free ball (taken at
+:meth:`begin_relax`: a ball with no wall face within r + ĝ of any of its points, where the
+barrier is exactly 0 too and is not queried) cannot touch anything; (1) a path shorter than the current clearance cannot
 touch anything (d is 1-Lipschitz) and is skipped; (2) otherwise the exact time of impact of the
 moving sphere of radius r with every wall triangle whose box meets the path's box (float32 BVH
 candidates; float64 roots against the triangle's r-offset: a slab over the face, cylinders about
@@ -84,7 +86,7 @@ from .base import Term
 from .contact_ccd import contact_limit_kernel, contact_path_kernel, signed_clearance_kernel
 from ..vessels._query import wall_mesh
 from .contact_geometry import build_samples, max_sample_spacing
-from .contact_kernels import contact_eval_kernel, contact_lag_kernel
+from .contact_kernels import contact_ball_kernel, contact_eval_kernel, contact_lag_kernel
 from .friction import SLIP_LENGTH_FRACTION
 
 wp.set_module_options({"enable_backward": False})
@@ -94,6 +96,7 @@ DEFAULT_ACTIVATION_FRACTION = 0.1  # ĝ = 0.1 r
 DEFAULT_WALL_RADIUS = 1.0e-3  # m, R_min of the sampling rule
 DEFAULT_DEPTH_FRACTION = 0.01  # δ = 1 % r between samples
 DEFAULT_STIFFNESS_FACTOR = 100.0  # κ = 100·E·I/(L³ ĝ)
+BALL_MARGIN = 1.0  # free balls: walls looked for within (1 + 1)(r + ĝ) of each sample
 
 
 class ContactTerm(Term):
@@ -215,6 +218,9 @@ class ContactTerm(Term):
         self._safe_move = wp.zeros(self.sample_count, dtype=f64, device=dev)
         self._near_clear = wp.zeros(self.sample_count, dtype=f64, device=dev)
         self._near_zero = wp.zeros(self.sample_count, dtype=f64, device=dev)
+        # free balls (contact_ball_kernel): radius 0 = none until begin_relax takes them
+        self._ball_center = wp.zeros(self.sample_count, dtype=vec3, device=dev)
+        self._ball_radius = wp.zeros(self.sample_count, dtype=f64, device=dev)
         self._near_for = None
         self._ones = wp.ones(rc, dtype=wp.int32, device=dev)
         self._model = model
@@ -231,7 +237,8 @@ class ContactTerm(Term):
                   inputs=[self._wall, state.x, self._reference(model, control),
                           self.sample_node, self.sample_s, self.sample_w, self.sample_edge, model.edge_rod,
                           model.edge_radius, model.node_dof, self.rod_dhat, self.rod_kappa, self.rod_eps, self.lam,
-                          self.lag_normal, f64(self.friction), active, parts, with_grad, hessian, int(lag)],
+                          self.lag_normal, f64(self.friction), active, self._ball_center, self._ball_radius, parts,
+                          with_grad, hessian, int(lag)],
                   outputs=[grad, band, energy, energy_abs, self._near_clear], device=model.device)
         if with_grad and parts % 2 == 1:
             self._near_for = state.x
@@ -295,9 +302,17 @@ class ContactTerm(Term):
             wp.copy(self._reference(model, control), state.x)
 
     def begin_relax(self, model, state, control) -> None:
+        """Check the starting state; take every sample's free ball there (a ball about it in which
+        no wall face comes within r + ĝ: the barrier is exactly 0 and a path is clear without a
+        wall query, :func:`~warp_rods.terms.contact_kernels.contact_ball_kernel`; exact for any
+        state, the balls only save queries while the samples stay in them)."""
         self._setup(model)
         self._trial_x = None
         self.check_state(model, state)
+        wp.launch(contact_ball_kernel, dim=self.sample_count,
+                  inputs=[self._wall, state.x, self.sample_node, self.sample_s, self.sample_edge, model.edge_rod,
+                          model.edge_radius, self.rod_dhat, f64(BALL_MARGIN)],
+                  outputs=[self._ball_center, self._ball_radius], device=model.device)
         self.begin_step(model, state, control, self._ones)
 
     def begin_step(self, model, state, control, active) -> None:
@@ -317,7 +332,7 @@ class ContactTerm(Term):
         wp.launch(contact_limit_kernel, dim=self.sample_count,
                   inputs=[self._wall, state.x, trial.x, self.sample_node, self.sample_s,
                           self.sample_edge, model.edge_rod, model.edge_radius, self.rod_dhat, self._near(model, state),
-                          active],
+                          active, self._ball_center, self._ball_radius],
                   outputs=[limit, self._safe_move], device=model.device)
 
     def check_jump(self, model, before, after, control) -> None:
@@ -333,7 +348,8 @@ class ContactTerm(Term):
         wp.launch(contact_limit_kernel, dim=self.sample_count,
                   inputs=[self._wall, before.x, after.x, self.sample_node, self.sample_s,
                           self.sample_edge, model.edge_rod, model.edge_radius, self.rod_dhat, self._near_zero,
-                          self._ones], outputs=[self._jump_limit, self._safe_move], device=dev)
+                          self._ones, self._ball_center, self._ball_radius],
+                  outputs=[self._jump_limit, self._safe_move], device=dev)
         self._trial_x = None  # the path check in energy() belongs to the solver's own trial only
         bad = np.flatnonzero(self._jump_limit.numpy() < 1.0)
         if len(bad) == 0:

@@ -43,6 +43,8 @@ def contact_limit_kernel(
     rod_dhat: wp.array(dtype=f64),
     near_clear: wp.array(dtype=f64),
     active: wp.array(dtype=wp.int32),
+    ball_center: wp.array(dtype=vec3),
+    ball_radius: wp.array(dtype=f64),
     # outputs
     limit: wp.array(dtype=f64),
     safe_move: wp.array(dtype=f64),
@@ -64,6 +66,14 @@ def contact_limit_kernel(
         return
     r = edge_radius[e]
     gh = rod_dhat[rod]
+    # (0) both ends in the sample's free ball (contact_kernels.contact_ball_kernel): the ball is
+    # convex, so the whole path keeps every wall face farther than r + ĝ > r: no contact
+    rb = ball_radius[i]
+    if rb > f64(0.0):
+        u0 = wp.length(p0 - ball_center[i])
+        if u0 < rb and wp.length(p0 + dv - ball_center[i]) < rb:
+            safe_move[i] = rb + r + gh - u0  # d(p0) ≥ ρ + r + ĝ − |p0 − c|
+            return
     # (1) a path shorter than the clearance cannot reach the wall (d is 1-Lipschitz); the
     # clearance capped at ĝ is known from evaluate() on this state, a query only for longer paths
     g0 = near_clear[i]

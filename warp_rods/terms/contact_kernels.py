@@ -7,7 +7,7 @@ import warp as wp
 
 from .._types import f64, mat33, vec3
 from .assembly import add_band
-from ..vessels._query import WallMesh
+from ..vessels._query import WallMesh, face_point, float32_radius
 from .contact_barrier import wall_barrier
 from .contact_ccd import INF
 from .contact_geometry import sample_point
@@ -39,6 +39,59 @@ def add_sample(grad: wp.array(dtype=f64), band: wp.array2d(dtype=f64), da: int, 
                     add_band(band, db + i, da + j, s * wa * h[i, j])
 
 
+@wp.func
+def in_free_ball(ball_center: wp.array(dtype=vec3), ball_radius: wp.array(dtype=f64), i: int, p: vec3):
+    """p lies in sample i's free ball (:func:`contact_ball_kernel`): no wall face within r + ĝ of
+    p, so its barrier is exactly 0 (what :func:`wall_barrier` returns there) without a query."""
+    rb = ball_radius[i]
+    return rb > f64(0.0) and wp.length(p - ball_center[i]) < rb
+
+
+@wp.kernel
+def contact_ball_kernel(
+    wall: WallMesh,
+    x: wp.array(dtype=vec3),
+    sample_node: wp.array(dtype=wp.int32),
+    sample_s: wp.array(dtype=f64),
+    sample_edge: wp.array(dtype=wp.int32),
+    edge_rod: wp.array(dtype=wp.int32),
+    edge_radius: wp.array(dtype=f64),
+    rod_dhat: wp.array(dtype=f64),
+    margin: f64,  # × (r + ĝ)
+    # outputs
+    ball_center: wp.array(dtype=vec3),
+    ball_radius: wp.array(dtype=f64),
+):
+    """Per sample at x: its free ball, centre c = the sample point and radius ρ = d − (r + ĝ) − ε,
+    d the float64 distance to the nearest wall face (the float32 BVH's pick) (looked for within (1 + ``margin``)(r + ĝ); d ≥ that
+    bound when none is found), ε a float32-rounding allowance. d is 1-Lipschitz, so any point p
+    with |p − c| < ρ has every wall face farther than r + ĝ: its barrier is 0 and a straight path
+    between two such points sweeps no wall (ρ ≤ 0: no ball). A sample still within ρ/2 of the
+    centre of the ball it has keeps that ball (a ball is valid wherever it was taken)."""
+    i = wp.tid()
+    e = sample_edge[i]
+    rod = edge_rod[e]
+    p = sample_point(x, sample_node[i], sample_s[i])
+    reach = edge_radius[e] + rod_dhat[rod]
+    bound = reach * (f64(1.0) + margin)
+    rb = ball_radius[i]
+    if rb > f64(0.0) and wp.length(p - ball_center[i]) < f64(0.5) * rb:
+        return  # still well inside its ball from an earlier relax: keep it
+    # the float32 BVH's nearest face, its float64 distance d: within float32 rounding of the
+    # nearest face's (ε covers it: 8 ulp of |p|, and a relative 1e-4)
+    face = int(0)
+    u = float(0.0)
+    v = float(0.0)
+    pf = wp.vec3(float(p[0]), float(p[1]), float(p[2]))
+    d = bound
+    if wp.mesh_query_point_no_sign(wall.mesh, pf, float32_radius(p, bound), face, u, v):
+        q, region, k0, k1 = face_point(wall, face, p)
+        d = wp.min(wp.length(p - q), bound)
+    eps = f64(1.0e-4) * d + f64(1.0e-9) + f64(8.0 * 1.1920929e-7) * wp.length(p)
+    ball_center[i] = p
+    ball_radius[i] = wp.max(d - reach - eps, f64(0.0))
+
+
 @wp.kernel
 def contact_eval_kernel(
     wall: WallMesh,
@@ -58,6 +111,8 @@ def contact_eval_kernel(
     lag_normal: wp.array(dtype=vec3),
     mu: f64,
     active: wp.array(dtype=wp.int32),
+    ball_center: wp.array(dtype=vec3),
+    ball_radius: wp.array(dtype=f64),
     parts: int,
     with_grad: int,
     hessian: int,
@@ -89,7 +144,13 @@ def contact_eval_kernel(
     g = vec3()
     h = mat33()
     if parts % 2 == 1:
-        invalid, b, gb, hb, dmin = wall_barrier(wall, p, r, gh, rod_kappa[rod])
+        invalid = int(0)
+        b = f64(0.0)
+        gb = vec3()
+        hb = mat33()
+        dmin = r + gh
+        if not in_free_ball(ball_center, ball_radius, i, p):
+            invalid, b, gb, hb, dmin = wall_barrier(wall, p, r, gh, rod_kappa[rod])
         if with_grad != 0:
             near_clear[i] = dmin - r
             if invalid != 0:
