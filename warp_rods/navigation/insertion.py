@@ -86,8 +86,10 @@ def slide_along(x: np.ndarray, delta: float, axis: np.ndarray, tip_direction=Non
 
 def _path_clear(wallcheck, a, b, frac, floor) -> bool:
     """The straight path a → b crosses no wall (clearance > 0 at samples no farther apart than the
-    rod radius: a crossing would put one within r of the wall) and ends at clearance > ``floor``."""
-    g = wallcheck.clearance(a + frac * (b - a), signed=False)
+    rod radius: a crossing would put one within r of the wall) and ends at clearance > ``floor``
+    (walls looked for within r + 2·max(floor, r): the answer needs no farther ones)."""
+    g = wallcheck.clearance(a + frac * (b - a), signed=False,
+                            reach=wallcheck.radius + 2.0 * max(floor, wallcheck.radius))
     return bool(np.min(g) > 0.0 and g[-1] > floor)
 
 
@@ -223,9 +225,9 @@ class Insertion:
         of the contact term's kernels), looked for within ``check_reach`` (farther: g = reach − r);
         negative where the surface is outside. ``signed``: the nodes are also classified by winding
         number, and a node whose centre left the lumen counts as minus its distance minus r."""
-        g = self.wallcheck.clearance(self.samples(), signed=False, reach=self.check_reach)
+        g = self.wallcheck.clearance(self.samples(), signed=False, reach=self.check_reach, balls="samples")
         if signed:
-            node = self.wallcheck.clearance(self.state.x.numpy(), signed=True, reach=self.check_reach)
+            node = self.wallcheck.clearance(self.state.x.numpy(), signed=True, reach=self.check_reach, balls="nodes")
             g = np.concatenate([g, node])
         return g
 

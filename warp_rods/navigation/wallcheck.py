@@ -14,7 +14,7 @@ import numpy as np
 import warp as wp
 
 from .._types import f64, vec3
-from ..vessels._query import WallMesh, wall_clearance
+from ..vessels._query import WallMesh, face_point, wall_clearance
 
 wp.set_module_options({"enable_backward": False})
 
@@ -27,6 +27,8 @@ def wall_clearance_kernel(
     radius: f64,
     max_dist: f64,
     with_sign: int,
+    hint: wp.array(dtype=wp.int32),
+    use_hint: int,
     # outputs
     clearance: wp.array(dtype=f64),
 ):
@@ -41,10 +43,50 @@ def wall_clearance_kernel(
         bound = f64(1.0e30)
         if found != 0:
             bound = d
+        if use_hint != 0 and hint[i] >= 0:
+            # or by the distance to the capped surface's face nearest to this point last time
+            hq, hr, h0, h1 = face_point(full, hint[i], p)
+            bound = wp.min(bound, wp.length(p - hq))
         sf, sd, sq, s_out, s_rim, s_f, s_region, s0, s1 = wall_clearance(full, p, bound)
+        if use_hint != 0:
+            hint[i] = s_f
         if s_out != 0:
             d = -d
     clearance[i] = d - radius
+
+
+@wp.kernel
+def wall_clearance_ball_kernel(
+    wall: WallMesh,
+    points: wp.array(dtype=vec3),
+    radius: f64,
+    reach: f64,
+    # in/out: the free balls of the points (radius 0: none)
+    ball_center: wp.array(dtype=vec3),
+    ball_radius: wp.array(dtype=f64),
+    # outputs
+    clearance: wp.array(dtype=f64),
+):
+    """Unsigned clearance capped at ``reach`` − r, as :func:`wall_clearance_kernel`, skipping the
+    query for a point inside its free ball: a ball, taken where an earlier query of this point
+    found no wall face within (reach + its radius), has every point farther than ``reach`` from
+    the wall (the distance is 1-Lipschitz), where the capped clearance is reach − r exactly. A
+    point outside its ball is queried within 2·reach and takes a new ball there."""
+    i = wp.tid()
+    p = points[i]
+    rb = ball_radius[i]
+    if rb > f64(0.0) and wp.length(p - ball_center[i]) < rb:
+        clearance[i] = reach - radius
+        return
+    bound = f64(2.0) * reach
+    found, d, q, outside, rim, f, region, k0, k1 = wall_clearance(wall, p, bound)
+    if found == 0:
+        d = bound
+    # float32 rounding of the BVH's pick (8 ulp of |p|) and a relative 1e-4
+    eps = f64(1.0e-4) * d + f64(1.0e-9) + f64(8.0 * 1.1920929e-7) * wp.length(p)
+    ball_center[i] = p
+    ball_radius[i] = wp.max(d - reach - eps, f64(0.0))
+    clearance[i] = wp.min(d, reach) - radius
 
 
 class WallCheck:
@@ -61,11 +103,19 @@ class WallCheck:
         self.capacity = int(capacity)
         self._points = wp.zeros(self.capacity, dtype=vec3, device=device)
         self._out = wp.zeros(self.capacity, dtype=f64, device=device)
+        self._balls = {}
+        self._hints = {}
+        self._no_hint = wp.zeros(1, dtype=wp.int32, device=device)
 
-    def clearance(self, points: np.ndarray, *, signed: bool = True, reach: float | None = None) -> np.ndarray:
+    def clearance(self, points: np.ndarray, *, signed: bool = True, reach: float | None = None,
+                  balls: str | None = None) -> np.ndarray:
         """g = wall distance − rod radius [m] for ``points`` (M, 3). ``reach`` [m]: only walls within
         this distance are looked for (the BVH search stays local, ~20× faster); farther points get
-        g = reach − r. ``signed``: the side from the winding number (slower)."""
+        g = reach − r. ``signed``: the side from the winding number (slower). ``balls`` (unsigned,
+        with ``reach``): the name of a set of points queried again and again (the rod's samples,
+        same order each call): each keeps a free ball (:func:`wall_clearance_ball_kernel`) in
+        which it needs no query; signed: each remembers its nearest face of the capped surface,
+        whose distance bounds the next sign query; same values either way."""
         p = np.ascontiguousarray(points, dtype=np.float64)
         m = len(p)
         if m > self.capacity:
@@ -73,9 +123,28 @@ class WallCheck:
             self._points = wp.zeros(m, dtype=vec3, device=self.device)
             self._out = wp.zeros(m, dtype=f64, device=self.device)
         self._points.assign(np.vstack([p, np.zeros((self.capacity - m, 3))]) if m < self.capacity else p)
+        if balls is not None and not signed and reach is not None:
+            cache = self._balls.get(balls)
+            if cache is None or cache[0].shape[0] != m or cache[2] != reach:
+                cache = (wp.zeros(m, dtype=vec3, device=self.device), wp.zeros(m, dtype=f64, device=self.device),
+                         reach)
+                self._balls[balls] = cache
+            wp.launch(wall_clearance_ball_kernel, dim=m, device=self.device,
+                      inputs=[self._wall, self._points, f64(self.radius), f64(reach), cache[0], cache[1]],
+                      outputs=[self._out])
+            return self._out.numpy()[:m].copy()
+        hint = self._no_hint
+        if balls is not None and signed:
+            # the signed side of points queried again and again: each remembers its nearest face
+            # of the capped surface, whose distance bounds the next query (same nearest face)
+            hint = self._hints.get(balls)
+            if hint is None or hint.shape[0] != m:
+                hint = wp.full(m, -1, dtype=wp.int32, device=self.device)
+                self._hints[balls] = hint
         wp.launch(wall_clearance_kernel, dim=m, device=self.device,
                   inputs=[self._wall, self._full, self._points, f64(self.radius),
-                          f64(self._max_dist if reach is None else reach), int(signed)],
+                          f64(self._max_dist if reach is None else reach), int(signed), hint,
+                          int(hint is not self._no_hint)],
                   outputs=[self._out])
         return self._out.numpy()[:m].copy()
 

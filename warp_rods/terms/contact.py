@@ -300,6 +300,7 @@ class ContactTerm(Term):
         self._trial_x = None
         if not getattr(control, "contact_reference_fixed", False):
             wp.copy(self._reference(model, control), state.x)
+        self._take_balls(model, state)  # for prepare's energy and the carry check (begin_relax again)
 
     def begin_relax(self, model, state, control) -> None:
         """Check the starting state; take every sample's free ball there (a ball about it in which
@@ -309,11 +310,15 @@ class ContactTerm(Term):
         self._setup(model)
         self._trial_x = None
         self.check_state(model, state)
+        self._take_balls(model, state)
+        self.begin_step(model, state, control, self._ones)
+
+    def _take_balls(self, model, state) -> None:
+        """Free balls at ``state`` for the samples not within half their ball's radius of its centre."""
         wp.launch(contact_ball_kernel, dim=self.sample_count,
                   inputs=[self._wall, state.x, self.sample_node, self.sample_s, self.sample_edge, model.edge_rod,
                           model.edge_radius, self.rod_dhat, f64(BALL_MARGIN)],
                   outputs=[self._ball_center, self._ball_radius], device=model.device)
-        self.begin_step(model, state, control, self._ones)
 
     def begin_step(self, model, state, control, active) -> None:
         """Friction's lag (λ, n) at ``state``, deferred: the next :meth:`evaluate` on this same
