@@ -148,6 +148,24 @@ class SteeringCommand:
         return self.magnet_moment / np.linalg.norm(self.magnet_moment)
 
 
+#: Distance [rad] from the root φ* beyond which :meth:`SteeringController._bend_field` decides a
+#: bisection test by the side of φ* (tip_angle changes by ~1e-9 there, far above its round-off).
+ROOT_MARGIN = 1e-9
+
+
+def _bend_root(tip_angle, lam: float, theta: float, lo: float, hi: float):
+    """φ* in [lo, hi] with tip_angle(φ*, λ) = θ (brentq), or None where it is not bracketed."""
+    from scipy.optimize import brentq
+
+    f = lambda p: float(tip_angle(p, lam)) - theta  # noqa: E731
+    try:
+        if not (f(lo) < 0.0 <= f(hi)):
+            return None
+        return float(brentq(f, lo, hi, xtol=1e-13, rtol=1e-15))
+    except (ValueError, RuntimeError):
+        return None
+
+
 @dataclass
 class SteeringController:
     """Chooses the field every increment so that the tip follows ``route`` (see the module docstring).
@@ -250,9 +268,17 @@ class SteeringController:
         lo, hi = phi, math.radians(165.0)
         if float(tip_angle(hi, lam)) < theta:
             return hi, self.max_field
+        # bisection (40 halvings); its tests tip_angle(mid) < θ are decided by the root φ* of
+        # tip_angle(·, λ) = θ (tip_angle increases with φ) where mid lies clearly to one side of
+        # it, and evaluated as such only near it: the same answer in about half the evaluations
+        root = _bend_root(tip_angle, lam, theta, lo, hi)
         for _ in range(40):
             mid = 0.5 * (lo + hi)
-            if float(tip_angle(mid, lam)) < theta:
+            if root is not None and abs(mid - root) > ROOT_MARGIN:
+                below = mid < root
+            else:
+                below = float(tip_angle(mid, lam)) < theta
+            if below:
                 lo = mid
             else:
                 hi = mid

@@ -337,7 +337,7 @@ class ContactTerm(Term):
         wp.launch(contact_limit_kernel, dim=self.sample_count,
                   inputs=[self._wall, state.x, trial.x, self.sample_node, self.sample_s,
                           self.sample_edge, model.edge_rod, model.edge_radius, self.rod_dhat, self._near(model, state),
-                          active, self._ball_center, self._ball_radius],
+                          int(self._near_for is state.x), active, self._ball_center, self._ball_radius],
                   outputs=[limit, self._safe_move], device=model.device)
 
     def check_jump(self, model, before, after, control) -> None:
@@ -352,7 +352,7 @@ class ContactTerm(Term):
         zero(self._near_zero)
         wp.launch(contact_limit_kernel, dim=self.sample_count,
                   inputs=[self._wall, before.x, after.x, self.sample_node, self.sample_s,
-                          self.sample_edge, model.edge_rod, model.edge_radius, self.rod_dhat, self._near_zero,
+                          self.sample_edge, model.edge_rod, model.edge_radius, self.rod_dhat, self._near_zero, 0,
                           self._ones, self._ball_center, self._ball_radius],
                   outputs=[self._jump_limit, self._safe_move], device=dev)
         self._trial_x = None  # the path check in energy() belongs to the solver's own trial only

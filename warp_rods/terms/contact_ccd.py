@@ -42,6 +42,7 @@ def contact_limit_kernel(
     edge_radius: wp.array(dtype=f64),
     rod_dhat: wp.array(dtype=f64),
     near_clear: wp.array(dtype=f64),
+    near_exact: int,
     active: wp.array(dtype=wp.int32),
     ball_center: wp.array(dtype=vec3),
     ball_radius: wp.array(dtype=f64),
@@ -76,8 +77,10 @@ def contact_limit_kernel(
             return
     # (1) a path shorter than the clearance cannot reach the wall (d is 1-Lipschitz); the
     # clearance capped at ĝ is known from evaluate() on this state, a query only for longer paths
+    # (``near_exact``: those clearances in (0, ĝ) are exact, the barrier's own minimum over the
+    # faces within r + ĝ; only a capped one, = ĝ, or an invalid sample's 0 is queried)
     g0 = near_clear[i]
-    if length >= g0:
+    if length >= g0 and (near_exact == 0 or g0 >= gh or g0 <= f64(0.0)):
         g0 = clearance_along(w, p0, r, length)
     safe_move[i] = g0 + r  # the centerline cannot reach a wall within this distance of p0
     if g0 >= length:
