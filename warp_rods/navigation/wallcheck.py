@@ -61,23 +61,34 @@ def wall_clearance_ball_kernel(
     points: wp.array(dtype=vec3),
     radius: f64,
     reach: f64,
-    # in/out: the free balls of the points (radius 0: none)
+    # the free balls of the last call (radius 0: none), and this call's
+    old_center: wp.array(dtype=vec3),
+    old_radius: wp.array(dtype=f64),
+    window: int,
+    # outputs
     ball_center: wp.array(dtype=vec3),
     ball_radius: wp.array(dtype=f64),
-    # outputs
     clearance: wp.array(dtype=f64),
 ):
     """Unsigned clearance capped at ``reach`` − r, as :func:`wall_clearance_kernel`, skipping the
     query for a point inside its free ball: a ball, taken where an earlier query of this point
     found no wall face within (reach + its radius), has every point farther than ``reach`` from
     the wall (the distance is 1-Lipschitz), where the capped clearance is reach − r exactly. A
-    point outside its ball is queried within 2·reach and takes a new ball there."""
+    point outside its ball is queried within 2·reach and takes a new ball there. The balls of
+    the ``window`` neighbours on either side count too (a ball is valid for any point in it: a
+    rod sliding along itself moves its samples into their neighbours' balls)."""
     i = wp.tid()
     p = points[i]
-    rb = ball_radius[i]
-    if rb > f64(0.0) and wp.length(p - ball_center[i]) < rb:
-        clearance[i] = reach - radius
-        return
+    n = points.shape[0]
+    for k in range(2 * window + 1):
+        j = i + wp.where(k % 2 == 0, k / 2, -(k + 1) / 2)  # i, i+1, i−1, i+2, ...
+        if j >= 0 and j < n and j < old_radius.shape[0]:
+            rb = old_radius[j]
+            if rb > f64(0.0) and wp.length(p - old_center[j]) < rb:
+                clearance[i] = reach - radius
+                ball_center[i] = old_center[j]
+                ball_radius[i] = rb
+                return
     bound = f64(2.0) * reach
     found, d, q, outside, rim, f, region, k0, k1 = wall_clearance(wall, p, bound)
     if found == 0:
@@ -87,6 +98,10 @@ def wall_clearance_ball_kernel(
     ball_center[i] = p
     ball_radius[i] = wp.max(d - reach - eps, f64(0.0))
     clearance[i] = wp.min(d, reach) - radius
+
+
+#: Neighbours on either side whose free balls a point may use (:func:`wall_clearance_ball_kernel`).
+BALL_WINDOW = 12
 
 
 class WallCheck:
@@ -125,13 +140,15 @@ class WallCheck:
         self._points.assign(np.vstack([p, np.zeros((self.capacity - m, 3))]) if m < self.capacity else p)
         if balls is not None and not signed and reach is not None:
             cache = self._balls.get(balls)
-            if cache is None or cache[0].shape[0] != m or cache[2] != reach:
-                cache = (wp.zeros(m, dtype=vec3, device=self.device), wp.zeros(m, dtype=f64, device=self.device),
-                         reach)
+            if cache is None or cache[0].shape[0] != m or cache[4] != reach:
+                z = lambda dtype: wp.zeros(m, dtype=dtype, device=self.device)  # noqa: E731
+                cache = [z(vec3), z(f64), z(vec3), z(f64), reach]
                 self._balls[balls] = cache
             wp.launch(wall_clearance_ball_kernel, dim=m, device=self.device,
-                      inputs=[self._wall, self._points, f64(self.radius), f64(reach), cache[0], cache[1]],
-                      outputs=[self._out])
+                      inputs=[self._wall, self._points[:m], f64(self.radius), f64(reach), cache[0], cache[1],
+                              BALL_WINDOW],
+                      outputs=[cache[2], cache[3], self._out])
+            cache[0], cache[1], cache[2], cache[3] = cache[2], cache[3], cache[0], cache[1]
             return self._out.numpy()[:m].copy()
         hint = self._no_hint
         if balls is not None and signed:

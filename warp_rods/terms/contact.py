@@ -97,6 +97,7 @@ DEFAULT_WALL_RADIUS = 1.0e-3  # m, R_min of the sampling rule
 DEFAULT_DEPTH_FRACTION = 0.01  # δ = 1 % r between samples
 DEFAULT_STIFFNESS_FACTOR = 100.0  # κ = 100·E·I/(L³ ĝ)
 BALL_MARGIN = 1.0  # free balls: walls looked for within (1 + 1)(r + ĝ) of each sample
+BALL_WINDOW = 12  # a sample may keep the ball of one of its 12 neighbours on either side
 
 
 class ContactTerm(Term):
@@ -221,6 +222,8 @@ class ContactTerm(Term):
         # free balls (contact_ball_kernel): radius 0 = none until begin_relax takes them
         self._ball_center = wp.zeros(self.sample_count, dtype=vec3, device=dev)
         self._ball_radius = wp.zeros(self.sample_count, dtype=f64, device=dev)
+        self._ball_center_old = wp.zeros(self.sample_count, dtype=vec3, device=dev)
+        self._ball_radius_old = wp.zeros(self.sample_count, dtype=f64, device=dev)
         self._near_for = None
         self._ones = wp.ones(rc, dtype=wp.int32, device=dev)
         self._model = model
@@ -315,9 +318,12 @@ class ContactTerm(Term):
 
     def _take_balls(self, model, state) -> None:
         """Free balls at ``state`` for the samples not within half their ball's radius of its centre."""
+        wp.copy(self._ball_center_old, self._ball_center)
+        wp.copy(self._ball_radius_old, self._ball_radius)
         wp.launch(contact_ball_kernel, dim=self.sample_count,
                   inputs=[self._wall, state.x, self.sample_node, self.sample_s, self.sample_edge, model.edge_rod,
-                          model.edge_radius, self.rod_dhat, f64(BALL_MARGIN)],
+                          model.edge_radius, self.rod_dhat, f64(BALL_MARGIN), self._ball_center_old,
+                          self._ball_radius_old, BALL_WINDOW],
                   outputs=[self._ball_center, self._ball_radius], device=model.device)
 
     def begin_step(self, model, state, control, active) -> None:

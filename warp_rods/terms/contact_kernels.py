@@ -58,6 +58,9 @@ def contact_ball_kernel(
     edge_radius: wp.array(dtype=f64),
     rod_dhat: wp.array(dtype=f64),
     margin: f64,  # × (r + ĝ)
+    old_center: wp.array(dtype=vec3),
+    old_radius: wp.array(dtype=f64),
+    window: int,
     # outputs
     ball_center: wp.array(dtype=vec3),
     ball_radius: wp.array(dtype=f64),
@@ -67,16 +70,24 @@ def contact_ball_kernel(
     bound when none is found), ε a float32-rounding allowance. d is 1-Lipschitz, so any point p
     with |p − c| < ρ has every wall face farther than r + ĝ: its barrier is 0 and a straight path
     between two such points sweeps no wall (ρ ≤ 0: no ball). A sample still within ρ/2 of the
-    centre of the ball it has keeps that ball (a ball is valid wherever it was taken)."""
+    centre of the ball it had, or of one of its ``window`` neighbours' on either side, keeps that
+    ball (a ball is valid for any point in it)."""
     i = wp.tid()
     e = sample_edge[i]
     rod = edge_rod[e]
     p = sample_point(x, sample_node[i], sample_s[i])
     reach = edge_radius[e] + rod_dhat[rod]
     bound = reach * (f64(1.0) + margin)
-    rb = ball_radius[i]
-    if rb > f64(0.0) and wp.length(p - ball_center[i]) < f64(0.5) * rb:
-        return  # still well inside its ball from an earlier relax: keep it
+    n = old_radius.shape[0]
+    for k in range(2 * window + 1):
+        j = i + wp.where(k % 2 == 0, k / 2, -(k + 1) / 2)  # i, i+1, i−1, i+2, ...
+        if j >= 0 and j < n:
+            rb = old_radius[j]
+            if rb > f64(0.0) and wp.length(p - old_center[j]) < f64(0.5) * rb:
+                # well inside its (or a neighbour's: the rod slid along itself) earlier ball: keep it
+                ball_center[i] = old_center[j]
+                ball_radius[i] = rb
+                return
     # the float32 BVH's nearest face, its float64 distance d: within float32 rounding of the
     # nearest face's (ε covers it: 8 ulp of |p|, and a relative 1e-4)
     face = int(0)
