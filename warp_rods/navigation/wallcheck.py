@@ -15,6 +15,7 @@ import warp as wp
 
 from .._types import f64, vec3
 from ..vessels._query import WallMesh, face_point, wall_clearance
+from .._launch import launch
 
 wp.set_module_options({"enable_backward": False})
 
@@ -144,7 +145,7 @@ class WallCheck:
                 z = lambda dtype: wp.zeros(m, dtype=dtype, device=self.device)  # noqa: E731
                 cache = [z(vec3), z(f64), z(vec3), z(f64), reach]
                 self._balls[balls] = cache
-            wp.launch(wall_clearance_ball_kernel, dim=m, device=self.device,
+            launch(wall_clearance_ball_kernel, dim=m, device=self.device,
                       inputs=[self._wall, self._points[:m], f64(self.radius), f64(reach), cache[0], cache[1],
                               BALL_WINDOW],
                       outputs=[cache[2], cache[3], self._out])
@@ -158,7 +159,7 @@ class WallCheck:
             if hint is None or hint.shape[0] != m:
                 hint = wp.full(m, -1, dtype=wp.int32, device=self.device)
                 self._hints[balls] = hint
-        wp.launch(wall_clearance_kernel, dim=m, device=self.device,
+        launch(wall_clearance_kernel, dim=m, device=self.device,
                   inputs=[self._wall, self._full, self._points, f64(self.radius),
                           f64(self._max_dist if reach is None else reach), int(signed), hint,
                           int(hint is not self._no_hint)],

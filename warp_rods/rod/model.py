@@ -21,6 +21,7 @@ from .frames import transport
 from .scales import rod_scales
 from .topology import NODE_CLAMP, NODE_END, NODE_INTERIOR, Topology  # noqa: F401 (NODE_*: re-exported)
 from .control import Control  # noqa: F401 (re-exported: model.control() makes one)
+from .._launch import launch
 
 wp.set_module_options({"enable_backward": False})
 
@@ -329,5 +330,5 @@ class State:
         cost ~0.4 ms of Python per assign, a fifth of a whole N = 100 solve)."""
         src = [getattr(other, name) for name in self._FIELDS]
         dst = [getattr(self, name) for name in self._FIELDS]
-        wp.launch(_assign_state_kernel, dim=max(self.x.shape[0], self.theta.shape[0], self.base_d1.shape[0]),
+        launch(_assign_state_kernel, dim=max(self.x.shape[0], self.theta.shape[0], self.base_d1.shape[0]),
                   inputs=src, outputs=dst, device=self.x.device)

@@ -22,6 +22,7 @@ from ..terms import Assembly, default_terms
 from ..terms.assembly import zero
 from ..validation import check_int_at_least, check_positive
 from .result import CONVERGED, FAILED, NOT_CONVERGED, RUNNING, RelaxResult
+from .._launch import launch
 
 wp.set_module_options({"enable_backward": False})
 
@@ -191,7 +192,7 @@ class RelaxSolver:
         for term in limiting:
             term.limit_step(m, self._carry_from, state, control, self._carry_limit, self._carry_active)
         c = self._carry_from
-        wp.launch(undo_carry_kernel, dim=m.rod_count,
+        launch(undo_carry_kernel, dim=m.rod_count,
                   inputs=[self._carry_limit, m.rod_node_start, m.rod_edge_start, m.rod_segments, c.x, c.tangent,
                           c.ref_d1, c.ref_twist, control.base_position, control.base_d1, control.base_tangent],
                   outputs=[state.x, state.tangent, state.ref_d1, state.ref_twist, state.base_position, state.base_d1,
@@ -204,7 +205,7 @@ class RelaxSolver:
 
     def _launch_apply_base(self, state, control) -> None:
         m = self.model
-        wp.launch(apply_base_kernel, dim=m.rod_count,
+        launch(apply_base_kernel, dim=m.rod_count,
                   inputs=[control.base_position, control.base_d1, control.base_tangent, control.node_prescribed,
                           control.prescribed_x, m.rod_node_start, m.rod_edge_start, m.rod_clamped, m.rod_segments,
                           m.node_kind],
@@ -346,7 +347,7 @@ class RelaxSolver:
         for term in terms:
             term.evaluate(m, state, control, a, self.active, False)
         zero(self.residual)
-        wp.launch(residual_kernel, dim=m.dof_count,
+        launch(residual_kernel, dim=m.dof_count,
                   inputs=[a.grad, control.dof_fixed, self.dof_rod, m.dof_scale, self.active],
                   outputs=[self.residual], device=m.device)
 

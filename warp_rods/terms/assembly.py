@@ -5,6 +5,7 @@ from __future__ import annotations
 import warp as wp
 
 from .._types import BAND, f64
+from .._launch import launch
 
 wp.set_module_options({"enable_backward": False})
 
@@ -50,9 +51,9 @@ def _zero_assembly(grad: wp.array(dtype=f64), band: wp.array2d(dtype=f64), energ
 def zero(a: wp.array) -> None:
     """Zero a float64 array with a kernel launch (unlike a memset, it is recorded by graph capture)."""
     if a.ndim == 1:
-        wp.launch(_zero_1d, dim=a.shape[0], inputs=[a], device=a.device)
+        launch(_zero_1d, dim=a.shape[0], inputs=[a], device=a.device)
     else:
-        wp.launch(_zero_2d, dim=a.shape, inputs=[a], device=a.device)
+        launch(_zero_2d, dim=a.shape, inputs=[a], device=a.device)
 
 
 class Assembly:
@@ -76,6 +77,6 @@ class Assembly:
     def zero(self, hessian: bool = True, active: wp.array | None = None) -> None:
         """Clear the buffers (only those of rods with ``active`` ≠ 0 when ``active`` is given)."""
         only = active is not None
-        wp.launch(_zero_assembly, dim=self.grad.shape[0],
+        launch(_zero_assembly, dim=self.grad.shape[0],
                   inputs=[self.grad, self.band, self.energy, self.energy_abs, int(hessian),
                           active if only else self._all, self._dof_rod, int(only)], device=self.grad.device)

@@ -79,7 +79,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from .._types import f64, vec3
+from .._types import f64, mat33, vec3
 from ..validation import check_nonnegative, check_positive
 from .assembly import zero
 from .base import Term
@@ -88,6 +88,7 @@ from ..vessels._query import wall_mesh
 from .contact_geometry import build_samples, max_sample_spacing
 from .contact_kernels import contact_ball_kernel, contact_eval_kernel, contact_lag_kernel
 from .friction import SLIP_LENGTH_FRACTION
+from .._launch import launch
 
 wp.set_module_options({"enable_backward": False})
 
@@ -222,6 +223,11 @@ class ContactTerm(Term):
         # free balls (contact_ball_kernel): radius 0 = none until begin_relax takes them
         self._ball_center = wp.zeros(self.sample_count, dtype=vec3, device=dev)
         self._ball_radius = wp.zeros(self.sample_count, dtype=f64, device=dev)
+        # each sample's last barrier evaluation (contact_eval_kernel): its point (NaN: none), result
+        n = self.sample_count
+        self._memo = (wp.array(np.full((n, 3), np.nan), dtype=vec3, device=dev), wp.zeros(n, dtype=wp.int32, device=dev),
+                      wp.zeros(n, dtype=f64, device=dev), wp.zeros(n, dtype=vec3, device=dev),
+                      wp.zeros(n, dtype=mat33, device=dev), wp.zeros(n, dtype=f64, device=dev))
         self._ball_center_old = wp.zeros(self.sample_count, dtype=vec3, device=dev)
         self._ball_radius_old = wp.zeros(self.sample_count, dtype=f64, device=dev)
         self._near_for = None
@@ -236,18 +242,18 @@ class ContactTerm(Term):
 
     def _launch_eval(self, model, state, control, grad, band, energy, energy_abs, active, parts, with_grad, hessian,
                      lag=0):
-        wp.launch(contact_eval_kernel, dim=self.sample_count,
+        launch(contact_eval_kernel, dim=self.sample_count,
                   inputs=[self._wall, state.x, self._reference(model, control),
                           self.sample_node, self.sample_s, self.sample_w, self.sample_edge, model.edge_rod,
                           model.edge_radius, model.node_dof, self.rod_dhat, self.rod_kappa, self.rod_eps, self.lam,
                           self.lag_normal, f64(self.friction), active, self._ball_center, self._ball_radius, parts,
                           with_grad, hessian, int(lag)],
-                  outputs=[grad, band, energy, energy_abs, self._near_clear], device=model.device)
+                  outputs=[grad, band, energy, energy_abs, self._near_clear, *self._memo], device=model.device)
         if with_grad and parts % 2 == 1:
             self._near_for = state.x
 
     def _launch_lag(self, model, x, active) -> None:
-        wp.launch(contact_lag_kernel, dim=self.sample_count,
+        launch(contact_lag_kernel, dim=self.sample_count,
                   inputs=[self._wall, x, self.sample_node, self.sample_s,
                           self.sample_w, self.sample_edge, model.edge_rod, model.edge_radius, self.rod_dhat,
                           self.rod_kappa, active], outputs=[self.lam, self.lag_normal], device=model.device)
@@ -278,7 +284,7 @@ class ContactTerm(Term):
         if self._trial_x is not None and state.x is self._trial_x:
             # the trial formed again after the step was rescaled (a retraction is not the straight
             # path): reject it if any sample's centerline crossed a wall on the way
-            wp.launch(contact_path_kernel, dim=self.sample_count,
+            launch(contact_path_kernel, dim=self.sample_count,
                       inputs=[self._wall, self._origin_x, state.x, self.sample_node, self.sample_s,
                               self.sample_edge, model.edge_rod, model.edge_radius, self._safe_move, active],
                       outputs=[energy, energy_abs], device=model.device)
@@ -320,7 +326,7 @@ class ContactTerm(Term):
         """Free balls at ``state`` for the samples not within half their ball's radius of its centre."""
         wp.copy(self._ball_center_old, self._ball_center)
         wp.copy(self._ball_radius_old, self._ball_radius)
-        wp.launch(contact_ball_kernel, dim=self.sample_count,
+        launch(contact_ball_kernel, dim=self.sample_count,
                   inputs=[self._wall, state.x, self.sample_node, self.sample_s, self.sample_edge, model.edge_rod,
                           model.edge_radius, self.rod_dhat, f64(BALL_MARGIN), self._ball_center_old,
                           self._ball_radius_old, BALL_WINDOW],
@@ -340,7 +346,7 @@ class ContactTerm(Term):
         self._setup(model)
         self._origin_x = state.x
         self._trial_x = trial.x
-        wp.launch(contact_limit_kernel, dim=self.sample_count,
+        launch(contact_limit_kernel, dim=self.sample_count,
                   inputs=[self._wall, state.x, trial.x, self.sample_node, self.sample_s,
                           self.sample_edge, model.edge_rod, model.edge_radius, self.rod_dhat, self._near(model, state),
                           int(self._near_for is state.x), active, self._ball_center, self._ball_radius],
@@ -356,7 +362,7 @@ class ContactTerm(Term):
             self._jump_limit = wp.ones(model.rod_count, dtype=f64, device=dev)
         self._jump_limit.fill_(1.0)
         zero(self._near_zero)
-        wp.launch(contact_limit_kernel, dim=self.sample_count,
+        launch(contact_limit_kernel, dim=self.sample_count,
                   inputs=[self._wall, before.x, after.x, self.sample_node, self.sample_s,
                           self.sample_edge, model.edge_rod, model.edge_radius, self.rod_dhat, self._near_zero, 0,
                           self._ones, self._ball_center, self._ball_radius],
@@ -387,7 +393,7 @@ class ContactTerm(Term):
         opening). :meth:`warp_rods.vessels.Lumen.query` differs there: its clearance is the wall
         distance without r, signed by the capped surface, so the same point is outside (< 0)."""
         self._setup(model)
-        wp.launch(signed_clearance_kernel, dim=self.sample_count,
+        launch(signed_clearance_kernel, dim=self.sample_count,
                   inputs=[self._wall, state.x, self.sample_node,
                           self.sample_s, self.sample_edge, model.edge_radius, f64(10.0 * self._extent + 1.0)],
                   outputs=[self._clear], device=model.device)

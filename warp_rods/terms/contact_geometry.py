@@ -98,9 +98,21 @@ def first_wall_contact(w: WallMesh, p0: vec3, dv: vec3, r: f64):
     query = wp.mesh_query_aabb(w.mesh, lo, hi)
     f = int(0)
     toi = f64(2.0)
+    vv = wp.dot(dv, dv)
     while wp.mesh_query_next(query, f):
-        toi = wp.min(toi, swept_sphere_toi(p0, dv, r, w.verts[w.faces[3 * f]], w.verts[w.faces[3 * f + 1]],
-                                           w.verts[w.faces[3 * f + 2]]))
+        a = w.verts[w.faces[3 * f]]
+        b = w.verts[w.faces[3 * f + 1]]
+        c = w.verts[w.faces[3 * f + 2]]
+        # a face inside a ball (centroid, R) farther than R + r from the whole path cannot be
+        # touched (a relative 1e-9 above any round-off of the exact test): skip its exact roots
+        cen = (a + b + c) / f64(3.0)
+        rad = wp.max(wp.length(a - cen), wp.max(wp.length(b - cen), wp.length(c - cen)))
+        t = f64(0.0)
+        if vv > f64(0.0):
+            t = wp.clamp(wp.dot(cen - p0, dv) / vv, f64(0.0), f64(1.0))
+        if wp.length(p0 + dv * t - cen) > (rad + r) * f64(1.0 + 1.0e-9) + f64(1.0e-15):
+            continue
+        toi = wp.min(toi, swept_sphere_toi(p0, dv, r, a, b, c))
     return toi
 
 

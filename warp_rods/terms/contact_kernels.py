@@ -134,12 +134,21 @@ def contact_eval_kernel(
     energy: wp.array(dtype=f64),
     energy_abs: wp.array(dtype=f64),
     near_clear: wp.array(dtype=f64),
+    # each sample's last barrier evaluation (its point, then what wall_barrier returned there)
+    memo_p: wp.array(dtype=vec3),
+    memo_invalid: wp.array(dtype=wp.int32),
+    memo_b: wp.array(dtype=f64),
+    memo_g: wp.array(dtype=vec3),
+    memo_h: wp.array(dtype=mat33),
+    memo_d: wp.array(dtype=f64),
 ):
     """Barrier (parts & 1) and friction (parts & 2) energy, gradient and Hessian band per sample;
     with the gradient, also each sample's clearance to its nearest wall face, capped at ĝ
     (``near_clear``, reused by the step limit on the same state). ``lag`` (with parts = 3): first
     take friction's lagged data (λ, n) at x from this very barrier evaluation, exactly what
-    :func:`contact_lag_kernel` writes, and use them (the lag fused into the evaluation)."""
+    :func:`contact_lag_kernel` writes, and use them (the lag fused into the evaluation). ``memo_*``:
+    a sample at exactly (bitwise) the point of its last barrier evaluation reuses it (the
+    energy of an accepted trial and the gradient at the next state are at the same points)."""
     i = wp.tid()
     e = sample_edge[i]
     rod = edge_rod[e]
@@ -161,7 +170,23 @@ def contact_eval_kernel(
         hb = mat33()
         dmin = r + gh
         if not in_free_ball(ball_center, ball_radius, i, p):
-            invalid, b, gb, hb, dmin = wall_barrier(wall, p, r, gh, rod_kappa[rod])
+            q = memo_p[i]
+            if q[0] == p[0] and q[1] == p[1] and q[2] == p[2]:
+                # the very point of this sample's last evaluation (the solver's accepted trial,
+                # evaluated again as the next state): the barrier is a function of p alone
+                invalid = memo_invalid[i]
+                b = memo_b[i]
+                gb = memo_g[i]
+                hb = memo_h[i]
+                dmin = memo_d[i]
+            else:
+                invalid, b, gb, hb, dmin = wall_barrier(wall, p, r, gh, rod_kappa[rod])
+                memo_p[i] = p
+                memo_invalid[i] = invalid
+                memo_b[i] = b
+                memo_g[i] = gb
+                memo_h[i] = hb
+                memo_d[i] = dmin
         if with_grad != 0:
             near_clear[i] = dmin - r
             if invalid != 0:
