@@ -29,6 +29,9 @@ def wall_clearance_kernel(
     max_dist: f64,
     with_sign: int,
     hint: wp.array(dtype=wp.int32),
+    side_p: wp.array(dtype=vec3),
+    side_d: wp.array(dtype=f64),
+    side_out: wp.array(dtype=wp.int32),
     use_hint: int,
     # outputs
     clearance: wp.array(dtype=f64),
@@ -36,6 +39,15 @@ def wall_clearance_kernel(
     i = wp.tid()
     p = points[i]
     found, d, q, outside, rim, f, region, k0, k1 = wall_clearance(wall, p, max_dist)
+    if with_sign != 0 and use_hint != 0:
+        # a point closer to where its side was last decided than that point's distance to the
+        # capped (closed) surface cannot have crossed it: the same side (a relative 1e-9 margin)
+        rs = side_d[i]
+        if rs > f64(0.0) and wp.length(p - side_p[i]) < rs * f64(1.0 - 1.0e-9):
+            if side_out[i] != 0:
+                d = -d
+            clearance[i] = d - radius
+            return
     if with_sign != 0:
         # the side of the capped surface (as Lumen.query): outside beyond a cap too. The capped
         # surface holds the wall's faces, so its nearest face is no farther than the wall face
@@ -51,6 +63,11 @@ def wall_clearance_kernel(
         sf, sd, sq, s_out, s_rim, s_f, s_region, s0, s1 = wall_clearance(full, p, bound)
         if use_hint != 0:
             hint[i] = s_f
+            side_p[i] = p
+            side_d[i] = f64(0.0)
+            if sf != 0:
+                side_d[i] = sd
+            side_out[i] = s_out
         if s_out != 0:
             d = -d
     clearance[i] = d - radius
@@ -121,7 +138,8 @@ class WallCheck:
         self._out = wp.zeros(self.capacity, dtype=f64, device=device)
         self._balls = {}
         self._hints = {}
-        self._no_hint = wp.zeros(1, dtype=wp.int32, device=device)
+        self._no_hint = (wp.zeros(1, dtype=wp.int32, device=device), wp.zeros(1, dtype=vec3, device=device),
+                         wp.zeros(1, dtype=f64, device=device), wp.zeros(1, dtype=wp.int32, device=device))
 
     def clearance(self, points: np.ndarray, *, signed: bool = True, reach: float | None = None,
                   balls: str | None = None) -> np.ndarray:
@@ -154,14 +172,17 @@ class WallCheck:
         hint = self._no_hint
         if balls is not None and signed:
             # the signed side of points queried again and again: each remembers its nearest face
-            # of the capped surface, whose distance bounds the next query (same nearest face)
+            # of the capped surface, whose distance bounds the next query (same nearest face),
+            # and where its side was decided (no query while it stays closer to there than the
+            # surface was)
             hint = self._hints.get(balls)
-            if hint is None or hint.shape[0] != m:
-                hint = wp.full(m, -1, dtype=wp.int32, device=self.device)
+            if hint is None or hint[0].shape[0] != m:
+                hint = (wp.full(m, -1, dtype=wp.int32, device=self.device), wp.zeros(m, dtype=vec3, device=self.device),
+                        wp.zeros(m, dtype=f64, device=self.device), wp.zeros(m, dtype=wp.int32, device=self.device))
                 self._hints[balls] = hint
         launch(wall_clearance_kernel, dim=m, device=self.device,
                   inputs=[self._wall, self._full, self._points, f64(self.radius),
-                          f64(self._max_dist if reach is None else reach), int(signed), hint,
+                          f64(self._max_dist if reach is None else reach), int(signed), *hint,
                           int(hint is not self._no_hint)],
                   outputs=[self._out])
         return self._out.numpy()[:m].copy()
