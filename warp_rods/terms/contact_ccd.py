@@ -78,10 +78,17 @@ def contact_limit_kernel(
     # (1) a path shorter than the clearance cannot reach the wall (d is 1-Lipschitz); the
     # clearance capped at ĝ is known from evaluate() on this state, a query only for longer paths
     # (``near_exact``: those clearances in (0, ĝ) are exact, the barrier's own minimum over the
-    # faces within r + ĝ; only a capped one, = ĝ, or an invalid sample's 0 is queried)
+    # faces within r + ĝ, and a capped one, = ĝ, is a lower bound, raised by the free ball's;
+    # only an invalid sample's 0, or without ``near_exact``, is queried. A lower bound g0 only
+    # sends more paths to the exact test (2): the limit is the same)
     g0 = near_clear[i]
-    if length >= g0 and (near_exact == 0 or g0 >= gh or g0 <= f64(0.0)):
-        g0 = clearance_along(w, p0, r, length)
+    if length >= g0:
+        if near_exact == 0 or g0 <= f64(0.0):
+            g0 = clearance_along(w, p0, r, length)
+        elif g0 >= gh and rb > f64(0.0):
+            # capped at ĝ: the sample's free ball bounds its clearance from below, g ≥ ρ + ĝ − |p0 − c|
+            # (no query; a lower bound only makes the checks below do more, never less)
+            g0 = wp.max(g0, rb + gh - wp.length(p0 - ball_center[i]))
     safe_move[i] = g0 + r  # the centerline cannot reach a wall within this distance of p0
     if g0 >= length:
         return
