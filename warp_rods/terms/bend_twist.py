@@ -29,6 +29,7 @@ import warp as wp
 from .._types import f64, mat88, vec3, vec8
 from ..rod.topology import NODE_CLAMP, NODE_END
 from .assembly import add_band
+from .._launch import launch
 from .base import Term
 from .bend_twist_hessian import bend_twist_hessian, bend_twist_hessian_fd
 from .bend_twist_stencil import (  # noqa: F401  (re-exported: the stencil's funcs lived here)
@@ -185,7 +186,7 @@ def strain_kernel(
 
 def compute_strains(model, state, control, out: wp.array) -> None:
     """Write (κ1, κ2, τ) per node into ``out`` (integrated: curvature × l_i, twist angle)."""
-    wp.launch(
+    launch(
         strain_kernel,
         dim=model.node_count,
         inputs=[state.x, state.theta, state.tangent, state.ref_d1, state.ref_twist, control.base_d1,
@@ -208,7 +209,7 @@ class BendTwistTerm(Term):
         self.hessian = hessian
 
     def evaluate(self, model, state, control, out, active, hessian=True):
-        wp.launch(
+        launch(
             bend_twist_eval_kernel,
             dim=model.node_count,
             inputs=[state.x, state.theta, state.tangent, state.ref_d1, state.ref_twist, control.base_d1,
@@ -220,7 +221,7 @@ class BendTwistTerm(Term):
         )
 
     def energy(self, model, state, control, energy, energy_abs, active):
-        wp.launch(
+        launch(
             bend_twist_energy_kernel,
             dim=model.node_count,
             inputs=[state.x, state.theta, state.tangent, state.ref_d1, state.ref_twist, control.base_d1,

@@ -25,6 +25,7 @@ from .._types import f64, mat33, mat77, vec3, vec7
 from ..rod.frames import material_d1, material_d2, orthonormalize, parallel_transport
 from .assembly import add_band
 from .base import Term
+from .._launch import launch
 
 wp.set_module_options({"enable_backward": False})
 
@@ -345,7 +346,7 @@ class MagneticTerm(Term):
             lagged.evaluate(model, state, control, out, active, hessian)
             return
         eval_kernel, _ = self._select(field)
-        wp.launch(
+        launch(
             eval_kernel,
             dim=model.edge_count,
             inputs=[state.x, state.theta, state.tangent, state.ref_d1, model.edge_rod, model.edge_node, model.node_dof,
@@ -364,7 +365,7 @@ class MagneticTerm(Term):
             lagged.energy(model, state, control, energy, energy_abs, active)
             return
         _, energy_kernel = self._select(field)
-        wp.launch(
+        launch(
             energy_kernel,
             dim=model.edge_count,
             inputs=[state.x, state.theta, state.tangent, state.ref_d1, model.edge_rod, model.edge_node, model.magnetization,
@@ -439,7 +440,7 @@ class MagneticTorqueTerm(Term):
             return
         if self.b_edge is None or self.b_edge.shape[0] != model.edge_count:
             self.b_edge = wp.zeros(model.edge_count, dtype=vec3, device=model.device)
-        wp.launch(_sample_kernel(type(field)), dim=model.edge_count,
+        launch(_sample_kernel(type(field)), dim=model.edge_count,
                   inputs=[state.x, model.edge_rod, model.edge_node, field.params], outputs=[self.b_edge],
                   device=model.device)
 
@@ -449,7 +450,7 @@ class MagneticTorqueTerm(Term):
             return
         b = self._buffer(model, state, control)
         eval_kernel, _ = _kernels(type(field), False, frozen=True, fd_hessian=self.hessian == "finite_difference")
-        wp.launch(eval_kernel, dim=model.edge_count,
+        launch(eval_kernel, dim=model.edge_count,
                   inputs=[state.x, state.theta, state.tangent, state.ref_d1, model.edge_rod, model.edge_node, model.node_dof,
                           model.magnetization, model.volume, model.rest_length, field.params, b, active, int(hessian)],
                   outputs=[out.grad, out.band, out.energy, out.energy_abs], device=model.device)
@@ -460,7 +461,7 @@ class MagneticTorqueTerm(Term):
             return
         b = self._buffer(model, state, control)
         _, energy_kernel = _kernels(type(field), False, frozen=True, fd_hessian=self.hessian == "finite_difference")
-        wp.launch(energy_kernel, dim=model.edge_count,
+        launch(energy_kernel, dim=model.edge_count,
                   inputs=[state.x, state.theta, state.tangent, state.ref_d1, model.edge_rod, model.edge_node, model.magnetization,
                           model.volume, field.params, b, active],
                   outputs=[energy, energy_abs], device=model.device)

@@ -12,6 +12,7 @@ import warp as wp
 from .._types import f64, vec3
 from .assembly import add_band
 from .base import Term
+from .._launch import launch
 
 wp.set_module_options({"enable_backward": False})
 
@@ -99,7 +100,7 @@ class StretchTerm(Term):
     internal = True
 
     def evaluate(self, model, state, control, out, active, hessian=True):
-        wp.launch(
+        launch(
             stretch_eval_kernel,
             dim=model.edge_count,
             inputs=[state.x, model.edge_rod, model.edge_node, model.node_dof, model.rest_length, model.stretch_stiffness, active,
@@ -109,7 +110,7 @@ class StretchTerm(Term):
         )
 
     def energy(self, model, state, control, energy, energy_abs, active):
-        wp.launch(
+        launch(
             stretch_energy_kernel,
             dim=model.edge_count,
             inputs=[state.x, model.edge_rod, model.edge_node, model.rest_length, model.stretch_stiffness, active],
