@@ -13,23 +13,37 @@ from collections import OrderedDict
 
 import warp as wp
 
-try:  # the capture in progress (CPU graphs record launches through it)
+try:  # the capture in progress (CPU graphs record launches through it); Warp's scalar types
     from warp._src import context as _ctx
+    from warp._src import types as _wtypes
 except ImportError:  # pragma: no cover
-    _ctx = None
+    _ctx = _wtypes = None
 
 #: Recorded launches kept (least recently used dropped first).
 CACHE_SIZE = 512
 _cache: OrderedDict = OrderedDict()
 
 
+_KIND: dict = {}  # type → 0 Python scalar (by value), 1 Warp scalar (by .value), 2 object (by identity)
+
+
+def _kind(t) -> int:
+    if t in (bool, int, float, str):
+        return 0
+    scalars = getattr(_wtypes, "scalar_types", ()) if _wtypes is not None else ()
+    if t in scalars:
+        return 1
+    return 2
+
+
 def _key(v):
-    if isinstance(v, (bool, int, float, str)):
-        return (type(v), v)
-    value = getattr(v, "value", None)
-    if value is not None and type(v).__module__.startswith("warp"):
-        return (type(v), value)  # a warp scalar (wp.float64(...))
-    return (None, id(v))
+    t = type(v)
+    k = _KIND.get(t)
+    if k is None:
+        k = _KIND[t] = _kind(t)
+    if k == 2:
+        return id(v)
+    return (t, v if k == 0 else v.value)
 
 
 def _capturing() -> bool:
@@ -43,7 +57,7 @@ def launch(kernel, dim, inputs=(), outputs=(), device=None) -> None:
         wp.launch(kernel, dim=dim, inputs=inputs, outputs=outputs, device=device)
         return
     key = (id(kernel), dim if not isinstance(dim, list) else tuple(dim), str(device),
-           tuple(_key(v) for v in inputs), tuple(_key(v) for v in outputs))
+           tuple(map(_key, inputs)), tuple(map(_key, outputs)))
     hit = _cache.get(key)
     if hit is None:
         cmd = wp.launch(kernel, dim=dim, inputs=list(inputs), outputs=list(outputs), device=device, record_cmd=True)
