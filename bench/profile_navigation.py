@@ -2,8 +2,12 @@
 
     python -m bench.profile_navigation                       # this checkout: table + JSON
     python -m bench.profile_navigation --compare /tmp/base   # before (a checkout at BASE) / after, interleaved, best of 3
+                                                             # (e.g. git archive f9d19fe | tar -x -C /tmp/base)
 
-Two parts, on the default navigation (``scenes.navigate`` defaults):
+Three parts, on the default navigation (``scenes.navigate`` defaults):
+
+* **full run**: the whole navigation to the target, increments per second as the scene's JSON
+  ``frames_per_second`` (the first increment's graph capture included);
 
 * **host** (wall time per increment, increments 4..(4 + ``--increments``)): ``Navigator.step`` split by
   wrapping its parts with ``perf_counter``: the controller's command (feedforward, closed-loop tip
@@ -234,10 +238,21 @@ def kernel_profile(nav, increments: int) -> dict:
             "per_iteration_ms": per_iteration, "host_kernels_per_increment_ms": host, "groups": groups}
 
 
+def full_run() -> dict:
+    """The whole default navigation as ``scenes.navigate`` times it (its JSON's frames_per_second:
+    increments over the navigator's wall time, the first increment's graph capture included)."""
+    nav = build()
+    res = nav.run()
+    return {"steps": res.steps, "wall_time_s": res.wall_time_s, "frames_per_second": res.steps / res.wall_time_s,
+            "iterations": res.iterations, "iterations_per_step": res.iterations / max(res.steps, 1),
+            "outcome": res.outcome, "max_penetration_m": res.max_penetration}
+
+
 def run(warm: int, increments: int, repeats: int) -> dict:
     import warp as wp
 
     wp.config.quiet = True
+    full = full_run()
     t0 = time.perf_counter()
     nav = build()
     setup = time.perf_counter() - t0
@@ -248,12 +263,15 @@ def run(warm: int, increments: int, repeats: int) -> dict:
     kern = kernel_profile(nav2, repeats)
     import warp_rods
 
-    return {"package": os.path.dirname(warp_rods.__file__), "setup_s": setup, "host": host, "kernels": kern}
+    return {"package": os.path.dirname(warp_rods.__file__), "setup_s": setup, "full_run": full, "host": host,
+            "kernels": kern}
 
 
 def print_profile(p: dict, label: str = "") -> None:
-    h, k = p["host"], p["kernels"]
+    h, k, f = p["host"], p["kernels"], p["full_run"]
     print(f"== {label or p['package']}")
+    print(f"full run: {f['steps']} increments in {f['wall_time_s']:.2f} s = {f['frames_per_second']:.1f}/s "
+          f"(frames_per_second), {f['iterations_per_step']:.2f} iterations/increment, {f['outcome']}")
     print(f"increments {h['increments']}: {h['ms_per_increment']:.2f} ms/increment = {h['increments_per_s']:.1f}/s, "
           f"{h['iterations_per_increment']:.2f} iterations/increment, replay {h['ms_per_iteration_replay']:.3f} ms/iteration")
     for name, r in h["parts"].items():
@@ -305,9 +323,16 @@ def main(argv=None) -> int:
             best["rounds_ms_per_increment"] = [p["host"]["ms_per_increment"] for p in ps]
             out[label] = best
             print_profile(best, label)
+        for label, ps in runs.items():
+            out[label]["rounds_full_run_fps"] = [p["full_run"]["frames_per_second"] for p in ps]
+            out[label]["full_run"] = max(ps, key=lambda p: p["full_run"]["frames_per_second"])["full_run"]
         hb, ha = out["before"]["host"], out["after"]["host"]
-        print(f"\nbefore {hb['ms_per_increment']:.2f} ms/increment ({hb['increments_per_s']:.1f}/s) -> after "
-              f"{ha['ms_per_increment']:.2f} ms/increment ({ha['increments_per_s']:.1f}/s)")
+        fb, fa = out["before"]["full_run"], out["after"]["full_run"]
+        print(f"\nincrements 4..{3 + ha['increments']}: before {hb['ms_per_increment']:.2f} ms/increment "
+              f"({hb['increments_per_s']:.1f}/s) -> after {ha['ms_per_increment']:.2f} ms/increment "
+              f"({ha['increments_per_s']:.1f}/s)")
+        print(f"full run (frames_per_second, best of {a.rounds}): before {fb['frames_per_second']:.1f}/s -> after "
+              f"{fa['frames_per_second']:.1f}/s")
     os.makedirs(os.path.dirname(a.output), exist_ok=True)
     with open(a.output, "w") as f:
         json.dump(out, f, indent=1)

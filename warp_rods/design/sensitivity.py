@@ -120,8 +120,13 @@ def factor_solve(solver, control, rhs: np.ndarray) -> np.ndarray:
     if np.any(neg != 0):
         raise ValueError(f"the Hessian factor has {int(neg.max())} non-positive pivot(s) (rod "
                          f"{int(np.flatnonzero(neg)[0])}): the equilibrium is not strictly stable, dq/dp is undefined")
-    rhs_w = wp.array(np.ascontiguousarray(b), dtype=f64, device=m.device)
-    out = wp.zeros(b.shape, dtype=f64, device=m.device)
+    buffers = getattr(solver, "_factor_solve_buffers", None)
+    if buffers is None or buffers[0].shape != b.shape:
+        # (kept on the solver: the closed-loop controller solves with 3 or 6 columns every increment)
+        buffers = solver._factor_solve_buffers = (wp.zeros(b.shape, dtype=f64, device=m.device),
+                                                  wp.zeros(b.shape, dtype=f64, device=m.device))
+    rhs_w, out = buffers
+    rhs_w.assign(np.ascontiguousarray(b))
     wp.launch(factor_solve_kernel, dim=m.rod_count,
               inputs=[solver.factor, rhs_w, control.dof_fixed, m.rod_dof_start, m.rod_segments, int(b.shape[1])],
               outputs=[out], device=m.device)

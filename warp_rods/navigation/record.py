@@ -42,6 +42,27 @@ def insertion_force(insertion) -> float:
     return float(np.dot(r["force"], insertion.axis))
 
 
+def _external_gradient(insertion, terms) -> np.ndarray:
+    """∂E/∂q of ``terms`` at the insertion's state (lagged data taken there), as
+    :func:`warp_rods.analysis.checks.evaluate` without the Hessian, into buffers kept on the
+    insertion."""
+    import warp as wp
+
+    from ..terms import Assembly
+
+    m = insertion.model
+    cache = getattr(insertion, "_force_assembly", None)
+    if cache is None:
+        cache = insertion._force_assembly = (Assembly(m), wp.ones(m.rod_count, dtype=wp.int32, device=m.device))
+    asm, active = cache
+    asm.zero(hessian=False)
+    for t in terms:
+        t.begin_step(m, insertion.state, insertion.control, active)
+    for t in terms:
+        t.evaluate(m, insertion.state, insertion.control, asm, active, False)
+    return asm.grad.numpy().copy()
+
+
 def increment_forces(insertion) -> tuple[float, float, float]:
     """(largest nodal wall force, sum of nodal wall force magnitudes, insertion force) [N] at the
     current state: :func:`wall_forces` and :func:`insertion_force` with the contact term evaluated
@@ -52,8 +73,6 @@ def increment_forces(insertion) -> tuple[float, float, float]:
     if c is None or not hasattr(c, "wall_force"):
         cmax, ctot = wall_forces(insertion)
         return cmax, ctot, insertion_force(insertion)
-    from ..analysis.checks import evaluate
-
     m, st, ctl = insertion.model, insertion.state, insertion.control
     f = np.asarray(c.wall_force(m, st, ctl), float)  # (node_count, 3)
     mag = np.linalg.norm(f, axis=1)
@@ -61,7 +80,7 @@ def increment_forces(insertion) -> tuple[float, float, float]:
     load = f[sl].sum(axis=0)  # the external load on rod 0: the wall's ...
     others = [t for t in insertion.terms if not t.internal and t is not c]
     if others:
-        _, g, _ = evaluate(m, st, ctl, others, hessian=False)
+        g = _external_gradient(insertion, others)
         ds = int(m.topology.dof_start[0])
         n = int(m.rod_segments_np[0])
         g = g[ds : ds + 4 * n + 3]
