@@ -20,6 +20,10 @@ from .._launch import launch
 wp.set_module_options({"enable_backward": False})
 
 
+#: Neighbours on either side whose side balls a node may use (:func:`wall_clearance_kernel`).
+SIDE_WINDOW = wp.constant(4)
+
+
 @wp.kernel
 def wall_clearance_kernel(
     wall: WallMesh,
@@ -42,12 +46,23 @@ def wall_clearance_kernel(
     if with_sign != 0 and use_hint != 0:
         # a point closer to where its side was last decided than that point's distance to the
         # capped (closed) surface cannot have crossed it: the same side (a relative 1e-9 margin)
-        rs = side_d[i]
-        if rs > f64(0.0) and wp.length(p - side_p[i]) < rs * f64(1.0 - 1.0e-9):
-            if side_out[i] != 0:
-                d = -d
-            clearance[i] = d - radius
-            return
+        # (its own or one of its neighbours' in the array: a rod sliding along itself; any such
+        # ball, decided earlier or in this launch, is a ball of one side)
+        n = side_d.shape[0]
+        for k in range(2 * SIDE_WINDOW + 1):
+            j = i + wp.where(k % 2 == 0, k / 2, -(k + 1) / 2)  # i, i+1, i−1, ...
+            if j >= 0 and j < n:
+                rs = side_d[j]
+                if rs > f64(0.0) and wp.length(p - side_p[j]) < rs * f64(1.0 - 1.0e-9):
+                    out_j = side_out[j]
+                    if j != i:
+                        side_p[i] = side_p[j]
+                        side_d[i] = rs
+                        side_out[i] = out_j
+                    if out_j != 0:
+                        d = -d
+                    clearance[i] = d - radius
+                    return
     if with_sign != 0:
         # the side of the capped surface (as Lumen.query): outside beyond a cap too. The capped
         # surface holds the wall's faces, so its nearest face is no farther than the wall face
