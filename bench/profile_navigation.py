@@ -318,14 +318,14 @@ def main(argv=None) -> int:
                 runs[label].append(json.loads(r.stdout.strip().splitlines()[-1]))
         out = {}
         for label, ps in runs.items():
-            best = min(ps, key=lambda p: p["host"]["ms_per_increment"])
+            # best of the rounds, each part on its own
+            best = dict(min(ps, key=lambda p: p["host"]["ms_per_increment"]))
             best["kernels"] = min(ps, key=lambda p: p["kernels"]["per_iteration_ms"])["kernels"]
+            best["full_run"] = max(ps, key=lambda p: p["full_run"]["frames_per_second"])["full_run"]
             best["rounds_ms_per_increment"] = [p["host"]["ms_per_increment"] for p in ps]
+            best["rounds_full_run_fps"] = [p["full_run"]["frames_per_second"] for p in ps]
             out[label] = best
             print_profile(best, label)
-        for label, ps in runs.items():
-            out[label]["rounds_full_run_fps"] = [p["full_run"]["frames_per_second"] for p in ps]
-            out[label]["full_run"] = max(ps, key=lambda p: p["full_run"]["frames_per_second"])["full_run"]
         hb, ha = out["before"]["host"], out["after"]["host"]
         fb, fa = out["before"]["full_run"], out["after"]["full_run"]
         print(f"\nincrements 4..{3 + ha['increments']}: before {hb['ms_per_increment']:.2f} ms/increment "
