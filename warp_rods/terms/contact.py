@@ -62,6 +62,14 @@ rescale (the solver's retraction is not the straight path) is checked once more 
 :meth:`energy`: a sample whose centerline path from the state crosses a wall gets infinite energy
 (the energy guard rejects the step).
 
+Wall queries saved, results unchanged: every sample keeps a free ball (taken at
+:meth:`begin_increment` and :meth:`begin_relax`, kept while the sample stays within half its radius
+or moves into a neighbour's): a ball about a point with no wall face within r + ĝ of any of its
+points, where the barrier is exactly 0 and a path is clear, so neither is queried; a sample at
+exactly the point of its last barrier evaluation (the solver's accepted trial, evaluated again as
+the next state) reuses it; friction's lag is taken inside the evaluation that follows
+:meth:`begin_step` on the same state.
+
 Friction (``friction`` μ > 0): :mod:`warp_rods.terms.friction`, with λ_i = −w_i b'(g_i) and the
 normal n_i lagged from the previous iterate (:meth:`begin_step`), so that at the converged state
 the friction force uses exactly the converged normal force (Coulomb's law holds at equilibrium
