@@ -15,7 +15,7 @@ import warp as wp
 
 from .._types import f64, vec3
 from ..vessels._query import WallMesh, face_point, wall_clearance
-from .._launch import launch
+from ..rod.launch import launch
 
 wp.set_module_options({"enable_backward": False})
 

@@ -21,7 +21,7 @@ from .frames import transport
 from .scales import rod_scales
 from .topology import NODE_CLAMP, NODE_END, NODE_INTERIOR, Topology  # noqa: F401 (NODE_*: re-exported)
 from .control import Control  # noqa: F401 (re-exported: model.control() makes one)
-from .._launch import launch
+from .launch import launch
 
 wp.set_module_options({"enable_backward": False})
 

@@ -22,7 +22,7 @@ from ..terms import Assembly, default_terms
 from ..terms.assembly import zero
 from ..validation import check_int_at_least, check_positive
 from .result import CONVERGED, FAILED, NOT_CONVERGED, RUNNING, RelaxResult
-from .._launch import launch
+from ..rod.launch import launch
 
 wp.set_module_options({"enable_backward": False})
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import warp as wp
 
 from .._types import BAND, f64
-from .._launch import launch
+from ..rod.launch import launch
 
 wp.set_module_options({"enable_backward": False})
 

@@ -29,7 +29,7 @@ import warp as wp
 from .._types import f64, mat88, vec3, vec8
 from ..rod.topology import NODE_CLAMP, NODE_END
 from .assembly import add_band
-from .._launch import launch
+from ..rod.launch import launch
 from .base import Term
 from .bend_twist_hessian import bend_twist_hessian, bend_twist_hessian_fd
 from .bend_twist_stencil import (  # noqa: F401  (re-exported: the stencil's funcs lived here)

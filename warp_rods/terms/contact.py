@@ -96,7 +96,7 @@ from ..vessels._query import wall_mesh
 from .contact_geometry import build_samples, max_sample_spacing
 from .contact_kernels import contact_ball_kernel, contact_eval_kernel, contact_lag_kernel
 from .friction import SLIP_LENGTH_FRACTION
-from .._launch import launch
+from ..rod.launch import launch
 
 wp.set_module_options({"enable_backward": False})
 

@@ -25,7 +25,7 @@ from .._types import f64, mat33, mat77, vec3, vec7
 from ..rod.frames import material_d1, material_d2, orthonormalize, parallel_transport
 from .assembly import add_band
 from .base import Term
-from .._launch import launch
+from ..rod.launch import launch
 
 wp.set_module_options({"enable_backward": False})
 

@@ -12,7 +12,7 @@ import warp as wp
 from .._types import f64, vec3
 from .assembly import add_band
 from .base import Term
-from .._launch import launch
+from ..rod.launch import launch
 
 wp.set_module_options({"enable_backward": False})
 
