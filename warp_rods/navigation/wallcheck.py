@@ -14,9 +14,14 @@ import numpy as np
 import warp as wp
 
 from .._types import f64, vec3
-from ..vessels._query import WallMesh, wall_clearance
+from ..vessels._query import WallMesh, face_point, wall_clearance
+from ..rod.launch import launch
 
 wp.set_module_options({"enable_backward": False})
+
+
+#: Neighbours on either side whose side balls a node may use (:func:`wall_clearance_kernel`).
+SIDE_WINDOW = wp.constant(4)
 
 
 @wp.kernel
@@ -27,18 +32,109 @@ def wall_clearance_kernel(
     radius: f64,
     max_dist: f64,
     with_sign: int,
+    hint: wp.array(dtype=wp.int32),
+    side_p: wp.array(dtype=vec3),
+    side_d: wp.array(dtype=f64),
+    side_out: wp.array(dtype=wp.int32),
+    use_hint: int,
     # outputs
     clearance: wp.array(dtype=f64),
 ):
     i = wp.tid()
     p = points[i]
     found, d, q, outside, rim, f, region, k0, k1 = wall_clearance(wall, p, max_dist)
+    if with_sign != 0 and use_hint != 0:
+        # a point closer to where its side was last decided than that point's distance to the
+        # capped (closed) surface cannot have crossed it: the same side (a relative 1e-9 margin)
+        # (its own or one of its neighbours' in the array: a rod sliding along itself; any such
+        # ball, decided earlier or in this launch, is a ball of one side)
+        n = side_d.shape[0]
+        for k in range(2 * SIDE_WINDOW + 1):
+            j = i + wp.where(k % 2 == 0, k / 2, -(k + 1) / 2)  # i, i+1, i−1, ...
+            if j >= 0 and j < n:
+                rs = side_d[j]
+                if rs > f64(0.0) and wp.length(p - side_p[j]) < rs * f64(1.0 - 1.0e-9):
+                    out_j = side_out[j]
+                    if j != i:
+                        side_p[i] = side_p[j]
+                        side_d[i] = rs
+                        side_out[i] = out_j
+                    if out_j != 0:
+                        d = -d
+                    clearance[i] = d - radius
+                    return
     if with_sign != 0:
-        # the side of the capped surface (as Lumen.query): outside beyond a cap too
-        sf, sd, sq, s_out, s_rim, s_f, s_region, s0, s1 = wall_clearance(full, p, f64(1.0e30))
+        # the side of the capped surface (as Lumen.query): outside beyond a cap too. The capped
+        # surface holds the wall's faces, so its nearest face is no farther than the wall face
+        # found: a query bounded by that distance finds the same nearest face as an unbounded
+        # one, at a fraction of the cost (unbounded only for a point with no wall within reach)
+        bound = f64(1.0e30)
+        if found != 0:
+            bound = d
+        if use_hint != 0 and hint[i] >= 0:
+            # or by the distance to the capped surface's face nearest to this point last time
+            hq, hr, h0, h1 = face_point(full, hint[i], p)
+            bound = wp.min(bound, wp.length(p - hq))
+        sf, sd, sq, s_out, s_rim, s_f, s_region, s0, s1 = wall_clearance(full, p, bound)
+        if use_hint != 0:
+            hint[i] = s_f
+            side_p[i] = p
+            side_d[i] = f64(0.0)
+            if sf != 0:
+                side_d[i] = sd
+            side_out[i] = s_out
         if s_out != 0:
             d = -d
     clearance[i] = d - radius
+
+
+@wp.kernel
+def wall_clearance_ball_kernel(
+    wall: WallMesh,
+    points: wp.array(dtype=vec3),
+    radius: f64,
+    reach: f64,
+    # the free balls of the last call (radius 0: none), and this call's
+    old_center: wp.array(dtype=vec3),
+    old_radius: wp.array(dtype=f64),
+    window: int,
+    # outputs
+    ball_center: wp.array(dtype=vec3),
+    ball_radius: wp.array(dtype=f64),
+    clearance: wp.array(dtype=f64),
+):
+    """Unsigned clearance capped at ``reach`` − r, as :func:`wall_clearance_kernel`, skipping the
+    query for a point inside its free ball: a ball, taken where an earlier query of this point
+    found no wall face within (reach + its radius), has every point farther than ``reach`` from
+    the wall (the distance is 1-Lipschitz), where the capped clearance is reach − r exactly. A
+    point outside its ball is queried within 2·reach and takes a new ball there. The balls of
+    the ``window`` neighbours on either side count too (a ball is valid for any point in it: a
+    rod sliding along itself moves its samples into their neighbours' balls)."""
+    i = wp.tid()
+    p = points[i]
+    n = points.shape[0]
+    for k in range(2 * window + 1):
+        j = i + wp.where(k % 2 == 0, k / 2, -(k + 1) / 2)  # i, i+1, i−1, i+2, ...
+        if j >= 0 and j < n and j < old_radius.shape[0]:
+            rb = old_radius[j]
+            if rb > f64(0.0) and wp.length(p - old_center[j]) < rb:
+                clearance[i] = reach - radius
+                ball_center[i] = old_center[j]
+                ball_radius[i] = rb
+                return
+    bound = f64(2.0) * reach
+    found, d, q, outside, rim, f, region, k0, k1 = wall_clearance(wall, p, bound)
+    if found == 0:
+        d = bound
+    # float32 rounding of the BVH's pick (8 ulp of |p|) and a relative 1e-4
+    eps = f64(1.0e-4) * d + f64(1.0e-9) + f64(8.0 * 1.1920929e-7) * wp.length(p)
+    ball_center[i] = p
+    ball_radius[i] = wp.max(d - reach - eps, f64(0.0))
+    clearance[i] = wp.min(d, reach) - radius
+
+
+#: Neighbours on either side whose free balls a point may use (:func:`wall_clearance_ball_kernel`).
+BALL_WINDOW = 12
 
 
 class WallCheck:
@@ -55,11 +151,20 @@ class WallCheck:
         self.capacity = int(capacity)
         self._points = wp.zeros(self.capacity, dtype=vec3, device=device)
         self._out = wp.zeros(self.capacity, dtype=f64, device=device)
+        self._balls = {}
+        self._hints = {}
+        self._no_hint = (wp.zeros(1, dtype=wp.int32, device=device), wp.zeros(1, dtype=vec3, device=device),
+                         wp.zeros(1, dtype=f64, device=device), wp.zeros(1, dtype=wp.int32, device=device))
 
-    def clearance(self, points: np.ndarray, *, signed: bool = True, reach: float | None = None) -> np.ndarray:
+    def clearance(self, points: np.ndarray, *, signed: bool = True, reach: float | None = None,
+                  balls: str | None = None) -> np.ndarray:
         """g = wall distance − rod radius [m] for ``points`` (M, 3). ``reach`` [m]: only walls within
         this distance are looked for (the BVH search stays local, ~20× faster); farther points get
-        g = reach − r. ``signed``: the side from the capped surface's pseudo-normal (slower)."""
+        g = reach − r. ``signed``: the side from the capped surface's pseudo-normal (slower). ``balls`` (unsigned,
+        with ``reach``): the name of a set of points queried again and again (the rod's samples,
+        same order each call): each keeps a free ball (:func:`wall_clearance_ball_kernel`) in
+        which it needs no query; signed: each remembers its nearest face of the capped surface,
+        whose distance bounds the next sign query; same values either way."""
         p = np.ascontiguousarray(points, dtype=np.float64)
         m = len(p)
         if m > self.capacity:
@@ -67,9 +172,33 @@ class WallCheck:
             self._points = wp.zeros(m, dtype=vec3, device=self.device)
             self._out = wp.zeros(m, dtype=f64, device=self.device)
         self._points.assign(np.vstack([p, np.zeros((self.capacity - m, 3))]) if m < self.capacity else p)
-        wp.launch(wall_clearance_kernel, dim=m, device=self.device,
+        if balls is not None and not signed and reach is not None:
+            cache = self._balls.get(balls)
+            if cache is None or cache[0].shape[0] != m or cache[4] != reach:
+                z = lambda dtype: wp.zeros(m, dtype=dtype, device=self.device)  # noqa: E731
+                cache = [z(vec3), z(f64), z(vec3), z(f64), reach]
+                self._balls[balls] = cache
+            launch(wall_clearance_ball_kernel, dim=m, device=self.device,
+                      inputs=[self._wall, self._points[:m], f64(self.radius), f64(reach), cache[0], cache[1],
+                              BALL_WINDOW],
+                      outputs=[cache[2], cache[3], self._out])
+            cache[0], cache[1], cache[2], cache[3] = cache[2], cache[3], cache[0], cache[1]
+            return self._out.numpy()[:m].copy()
+        hint = self._no_hint
+        if balls is not None and signed:
+            # the signed side of points queried again and again: each remembers its nearest face
+            # of the capped surface, whose distance bounds the next query (same nearest face),
+            # and where its side was decided (no query while it stays closer to there than the
+            # surface was)
+            hint = self._hints.get(balls)
+            if hint is None or hint[0].shape[0] != m:
+                hint = (wp.full(m, -1, dtype=wp.int32, device=self.device), wp.zeros(m, dtype=vec3, device=self.device),
+                        wp.zeros(m, dtype=f64, device=self.device), wp.zeros(m, dtype=wp.int32, device=self.device))
+                self._hints[balls] = hint
+        launch(wall_clearance_kernel, dim=m, device=self.device,
                   inputs=[self._wall, self._full, self._points, f64(self.radius),
-                          f64(self._max_dist if reach is None else reach), int(signed)],
+                          f64(self._max_dist if reach is None else reach), int(signed), *hint,
+                          int(hint is not self._no_hint)],
                   outputs=[self._out])
         return self._out.numpy()[:m].copy()
 

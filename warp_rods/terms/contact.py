@@ -28,7 +28,8 @@ g* ≈ 100·ĝ/(Λ N S) (≈ ĝ/14 at Λ = 10, N = 20, S = 7). Measured: κ = E�
 not a straight line) moved samples by more than the gap, and the solve stalled (> 500
 iterations); 100× converged in 83 iterations.
 
-Sampling rule: S = ⌈h/√(8 R_min δ)⌉ points per edge of length h, with δ = ``depth_fraction``·r
+Sampling rule: S = ⌈h/√(8 R_min δ)⌉ points on each edge of length h (per edge: a rod's short
+edges get fewer than its long ones, the spacing bound is the same), with δ = ``depth_fraction``·r
 (default 1 %) and R_min = ``wall_radius`` (default 1 mm, the smallest convex wall curvature radius
 of vessels of 2–5 mm diameter, e.g. a carina or the inner side of a bend): between two samples
 that both clear a convex wall of radius ≥ R_min, the chord dips into it by at most Δ²/(8R_min) ≤ δ.
@@ -47,7 +48,9 @@ quadratically for a sample resting on a convex mesh edge or vertex. Sample Hessi
 the edge's two nodes by the linear weights (1 − s, s): node-local blocks, inside the band.
 
 No tunnelling (``has_step_limit``): :meth:`ContactTerm.limit_step` follows each sample's straight
-path p0 → p1 from ``state`` to ``trial``: (1) a path shorter than the current clearance cannot
+path p0 → p1 from ``state`` to ``trial``: (0) a path inside the sample's free ball (taken at
+:meth:`begin_relax`: a ball with no wall face within r + ĝ of any of its points, where the
+barrier is exactly 0 too and is not queried) cannot touch anything; (1) a path shorter than the current clearance cannot
 touch anything (d is 1-Lipschitz) and is skipped; (2) otherwise the exact time of impact of the
 moving sphere of radius r with every wall triangle whose box meets the path's box (float32 BVH
 candidates; float64 roots against the triangle's r-offset: a slab over the face, cylinders about
@@ -58,6 +61,14 @@ shell) and any corner stop the surface, not only the centerline. The trial forme
 rescale (the solver's retraction is not the straight path) is checked once more in
 :meth:`energy`: a sample whose centerline path from the state crosses a wall gets infinite energy
 (the energy guard rejects the step).
+
+Wall queries saved, results unchanged: every sample keeps a free ball (taken at
+:meth:`begin_increment` and :meth:`begin_relax`, kept while the sample stays within half its radius
+or moves into a neighbour's): a ball about a point with no wall face within r + ĝ of any of its
+points, where the barrier is exactly 0 and a path is clear, so neither is queried; a sample at
+exactly the point of its last barrier evaluation (the solver's accepted trial, evaluated again as
+the next state) reuses it; friction's lag is taken inside the evaluation that follows
+:meth:`begin_step` on the same state.
 
 Friction (``friction`` μ > 0): :mod:`warp_rods.terms.friction`, with λ_i = −w_i b'(g_i) and the
 normal n_i lagged from the previous iterate (:meth:`begin_step`), so that at the converged state
@@ -76,15 +87,16 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from .._types import f64, vec3
+from .._types import f64, mat33, vec3
 from ..validation import check_nonnegative, check_positive
 from .assembly import zero
 from .base import Term
 from .contact_ccd import contact_limit_kernel, contact_path_kernel, signed_clearance_kernel
 from ..vessels._query import wall_mesh
 from .contact_geometry import build_samples, max_sample_spacing
-from .contact_kernels import contact_eval_kernel, contact_lag_kernel
+from .contact_kernels import contact_ball_kernel, contact_eval_kernel, contact_lag_kernel
 from .friction import SLIP_LENGTH_FRACTION
+from ..rod.launch import launch
 
 wp.set_module_options({"enable_backward": False})
 
@@ -93,6 +105,8 @@ DEFAULT_ACTIVATION_FRACTION = 0.1  # ĝ = 0.1 r
 DEFAULT_WALL_RADIUS = 1.0e-3  # m, R_min of the sampling rule
 DEFAULT_DEPTH_FRACTION = 0.01  # δ = 1 % r between samples
 DEFAULT_STIFFNESS_FACTOR = 100.0  # κ = 100·E·I/(L³ ĝ)
+BALL_MARGIN = 1.0  # free balls: walls looked for within (1 + 1)(r + ĝ) of each sample
+BALL_WINDOW = 12  # a sample may keep the ball of one of its 12 neighbours on either side
 
 
 class ContactTerm(Term):
@@ -149,6 +163,7 @@ class ContactTerm(Term):
         self.check_start = bool(check_start)
         self.conservative = self.friction == 0.0
         self._model = None
+        self._lag_pending = None
         self._origin_x = None
         self._trial_x = None
 
@@ -183,12 +198,16 @@ class ContactTerm(Term):
                                  f"(the no-tunnelling check needs overlapping sample spheres): use >= "
                                  f"{int(np.ceil(rl[j] / (2 * radius[j])))} (or leave it unset for the sampling rule); "
                                  f"{len(bad)} edge(s) affected")
+            edge_samples = np.full(len(rl), self.samples_per_edge, dtype=np.int64)
         else:
-            per_edge = np.array([int(np.max(np.ceil(rl[model.edge_slice(k)] / spacing[model.edge_slice(k)] - 1e-9)))
-                                 for k in range(rc)])
-            per_edge = np.maximum(per_edge, 1)
+            # the rule per edge: a short edge (the graded tip) needs fewer samples than the rod's
+            # longest one, at the same spacing bound
+            edge_samples = np.maximum(np.ceil(rl / spacing - 1e-9), 1).astype(np.int64)
+            per_edge = np.array([int(edge_samples[model.edge_slice(k)].max()) for k in range(rc)])
+        #: samples per edge (edge_count,); ``per_edge``: the largest per rod
+        self.edge_samples = edge_samples
         self.per_edge = per_edge
-        node, s, w, edge, rod = build_samples(model, per_edge)
+        node, s, w, edge, rod = build_samples(model, edge_samples)
         self.sample_count = len(node)
         self._sample_rod = rod
         self._sample_node, self._sample_edge, self._sample_s_np = node, edge, s
@@ -215,6 +234,16 @@ class ContactTerm(Term):
         self._safe_move = wp.zeros(self.sample_count, dtype=f64, device=dev)
         self._near_clear = wp.zeros(self.sample_count, dtype=f64, device=dev)
         self._near_zero = wp.zeros(self.sample_count, dtype=f64, device=dev)
+        # free balls (contact_ball_kernel): radius 0 = none until begin_relax takes them
+        self._ball_center = wp.zeros(self.sample_count, dtype=vec3, device=dev)
+        self._ball_radius = wp.zeros(self.sample_count, dtype=f64, device=dev)
+        # each sample's last barrier evaluation (contact_eval_kernel): its point (NaN: none), result
+        n = self.sample_count
+        self._memo = (wp.array(np.full((n, 3), np.nan), dtype=vec3, device=dev), wp.zeros(n, dtype=wp.int32, device=dev),
+                      wp.zeros(n, dtype=f64, device=dev), wp.zeros(n, dtype=vec3, device=dev),
+                      wp.zeros(n, dtype=mat33, device=dev), wp.zeros(n, dtype=f64, device=dev))
+        self._ball_center_old = wp.zeros(self.sample_count, dtype=vec3, device=dev)
+        self._ball_radius_old = wp.zeros(self.sample_count, dtype=f64, device=dev)
         self._near_for = None
         self._ones = wp.ones(rc, dtype=wp.int32, device=dev)
         self._model = model
@@ -225,30 +254,51 @@ class ContactTerm(Term):
             raise ValueError("control has no contact_reference: make the control with model.control()")
         return ref
 
-    def _launch_eval(self, model, state, control, grad, band, energy, energy_abs, active, parts, with_grad, hessian):
-        wp.launch(contact_eval_kernel, dim=self.sample_count,
+    def _launch_eval(self, model, state, control, grad, band, energy, energy_abs, active, parts, with_grad, hessian,
+                     lag=0):
+        launch(contact_eval_kernel, dim=self.sample_count,
                   inputs=[self._wall, state.x, self._reference(model, control),
                           self.sample_node, self.sample_s, self.sample_w, self.sample_edge, model.edge_rod,
                           model.edge_radius, model.node_dof, self.rod_dhat, self.rod_kappa, self.rod_eps, self.lam,
-                          self.lag_normal, f64(self.friction), active, parts, with_grad, hessian],
-                  outputs=[grad, band, energy, energy_abs, self._near_clear], device=model.device)
+                          self.lag_normal, f64(self.friction), active, self._ball_center, self._ball_radius, parts,
+                          with_grad, hessian, int(lag)],
+                  outputs=[grad, band, energy, energy_abs, self._near_clear, *self._memo], device=model.device)
         if with_grad and parts % 2 == 1:
             self._near_for = state.x
+
+    def _launch_lag(self, model, x, active) -> None:
+        launch(contact_lag_kernel, dim=self.sample_count,
+                  inputs=[self._wall, x, self.sample_node, self.sample_s,
+                          self.sample_w, self.sample_edge, model.edge_rod, model.edge_radius, self.rod_dhat,
+                          self.rod_kappa, active], outputs=[self.lam, self.lag_normal], device=model.device)
+
+    def _flush_lag(self, model) -> None:
+        """Take the friction lag that :meth:`begin_step` deferred, before anything else reads it."""
+        pending, self._lag_pending = self._lag_pending, None
+        if pending is not None:
+            self._launch_lag(model, *pending)
 
     # -- Term contract ------------------------------------------------------------------------
     def evaluate(self, model, state, control, out, active, hessian=True):
         self._setup(model)
+        pending = self._lag_pending
+        fuse = pending is not None and pending[0] is state.x and pending[1] is active
+        if fuse:
+            self._lag_pending = None  # taken in the evaluation's own kernel, from its barrier
+        else:
+            self._flush_lag(model)
         self._launch_eval(model, state, control, out.grad, out.band, out.energy, out.energy_abs, active, 3, 1,
-                          int(hessian))
+                          int(hessian), lag=int(fuse))
 
     def energy(self, model, state, control, energy, energy_abs, active):
         self._setup(model)
+        self._flush_lag(model)
         self._launch_eval(model, state, control, energy, self._dummy_band(model), energy, energy_abs, active, 3, 0,
                           0)
         if self._trial_x is not None and state.x is self._trial_x:
             # the trial formed again after the step was rescaled (a retraction is not the straight
             # path): reject it if any sample's centerline crossed a wall on the way
-            wp.launch(contact_path_kernel, dim=self.sample_count,
+            launch(contact_path_kernel, dim=self.sample_count,
                       inputs=[self._wall, self._origin_x, state.x, self.sample_node, self.sample_s,
                               self.sample_edge, model.edge_rod, model.edge_radius, self._safe_move, active],
                       outputs=[energy, energy_abs], device=model.device)
@@ -273,31 +323,48 @@ class ContactTerm(Term):
         self._trial_x = None
         if not getattr(control, "contact_reference_fixed", False):
             wp.copy(self._reference(model, control), state.x)
+        self._take_balls(model, state)  # for prepare's energy and the carry check (begin_relax again)
 
     def begin_relax(self, model, state, control) -> None:
+        """Check the starting state; take every sample's free ball there (a ball about it in which
+        no wall face comes within r + ĝ: the barrier is exactly 0 and a path is clear without a
+        wall query, :func:`~warp_rods.terms.contact_kernels.contact_ball_kernel`; exact for any
+        state, the balls only save queries while the samples stay in them)."""
         self._setup(model)
         self._trial_x = None
         if self.check_start:
             self.check_state(model, state)
+        self._take_balls(model, state)
         self.begin_step(model, state, control, self._ones)
 
+    def _take_balls(self, model, state) -> None:
+        """Free balls at ``state`` for the samples not within half their ball's radius of its centre."""
+        wp.copy(self._ball_center_old, self._ball_center)
+        wp.copy(self._ball_radius_old, self._ball_radius)
+        launch(contact_ball_kernel, dim=self.sample_count,
+                  inputs=[self._wall, state.x, self.sample_node, self.sample_s, self.sample_edge, model.edge_rod,
+                          model.edge_radius, self.rod_dhat, f64(BALL_MARGIN), self._ball_center_old,
+                          self._ball_radius_old, BALL_WINDOW],
+                  outputs=[self._ball_center, self._ball_radius], device=model.device)
+
     def begin_step(self, model, state, control, active) -> None:
+        """Friction's lag (λ, n) at ``state``, deferred: the next :meth:`evaluate` on this same
+        state (the solver's, right after) takes it inside its own kernel from the barrier it
+        evaluates anyway (one wall query per sample instead of two); any other use of the lagged
+        data first launches the lag at ``state`` (:meth:`_flush_lag`). Same values either way."""
         self._setup(model)
         if self.friction == 0.0:
             return
-        wp.launch(contact_lag_kernel, dim=self.sample_count,
-                  inputs=[self._wall, state.x, self.sample_node, self.sample_s,
-                          self.sample_w, self.sample_edge, model.edge_rod, model.edge_radius, self.rod_dhat,
-                          self.rod_kappa, active], outputs=[self.lam, self.lag_normal], device=model.device)
+        self._lag_pending = (state.x, active)
 
     def limit_step(self, model, state, trial, control, limit, active) -> None:
         self._setup(model)
         self._origin_x = state.x
         self._trial_x = trial.x
-        wp.launch(contact_limit_kernel, dim=self.sample_count,
+        launch(contact_limit_kernel, dim=self.sample_count,
                   inputs=[self._wall, state.x, trial.x, self.sample_node, self.sample_s,
                           self.sample_edge, model.edge_rod, model.edge_radius, self.rod_dhat, self._near(model, state),
-                          active],
+                          int(self._near_for is state.x), active, self._ball_center, self._ball_radius],
                   outputs=[limit, self._safe_move], device=model.device)
 
     def check_jump(self, model, before, after, control) -> None:
@@ -310,10 +377,11 @@ class ContactTerm(Term):
             self._jump_limit = wp.ones(model.rod_count, dtype=f64, device=dev)
         self._jump_limit.fill_(1.0)
         zero(self._near_zero)
-        wp.launch(contact_limit_kernel, dim=self.sample_count,
+        launch(contact_limit_kernel, dim=self.sample_count,
                   inputs=[self._wall, before.x, after.x, self.sample_node, self.sample_s,
-                          self.sample_edge, model.edge_rod, model.edge_radius, self.rod_dhat, self._near_zero,
-                          self._ones], outputs=[self._jump_limit, self._safe_move], device=dev)
+                          self.sample_edge, model.edge_rod, model.edge_radius, self.rod_dhat, self._near_zero, 0,
+                          self._ones, self._ball_center, self._ball_radius],
+                  outputs=[self._jump_limit, self._safe_move], device=dev)
         self._trial_x = None  # the path check in energy() belongs to the solver's own trial only
         bad = np.flatnonzero(self._jump_limit.numpy() < 1.0)
         if len(bad) == 0:
@@ -340,7 +408,7 @@ class ContactTerm(Term):
         opening). :meth:`warp_rods.vessels.Lumen.query` differs there: its clearance is the wall
         distance without r, signed by the capped surface, so the same point is outside (< 0)."""
         self._setup(model)
-        wp.launch(signed_clearance_kernel, dim=self.sample_count,
+        launch(signed_clearance_kernel, dim=self.sample_count,
                   inputs=[self._wall, state.x, self.sample_node,
                           self.sample_s, self.sample_edge, model.edge_radius, f64(10.0 * self._extent + 1.0)],
                   outputs=[self._clear], device=model.device)
@@ -386,6 +454,24 @@ class ContactTerm(Term):
                          f"{where} has clearance {g[k]:.6g} m (surface distance to the wall; must be > 0)"
                          f"{first_node}; {len(bad)} sample(s) offending")
 
+    def wall_force(self, model, state, control) -> np.ndarray:
+        """The wall's total force on the rod at every node [N], (node_count, 3): normal + friction,
+        the sum of :meth:`contact_forces`' two parts, from one evaluation (friction's lag at
+        ``state`` taken in the same kernel)."""
+        self._setup(model)
+        dev = model.device
+        if getattr(self, "_force_buffers", None) is None:
+            self._force_buffers = (wp.zeros(model.dof_count, dtype=f64, device=dev),
+                                   wp.zeros(model.rod_count, dtype=f64, device=dev),
+                                   wp.zeros(model.rod_count, dtype=f64, device=dev), model.node_dof.numpy().copy())
+        grad, e, e2, nd = self._force_buffers
+        zero(grad)
+        self._flush_lag(model)
+        self._launch_eval(model, state, control, grad, self._dummy_band(model), e, e2, self._ones, 3, 1, 0,
+                          lag=int(self.friction > 0.0))
+        g = grad.numpy()
+        return -np.stack([g[nd], g[nd + 1], g[nd + 2]], axis=1)
+
     def contact_forces(self, model, state, control) -> tuple[np.ndarray, np.ndarray]:
         """Forces of the wall on the rod at every node [N], (node_count, 3) each: (normal, friction),
         = −∂E_barrier/∂x and −∂D/∂x with the friction data lagged at ``state``."""
@@ -395,10 +481,8 @@ class ContactTerm(Term):
         e = wp.zeros(model.rod_count, dtype=f64, device=dev)
         e2 = wp.zeros(model.rod_count, dtype=f64, device=dev)
         if self.friction > 0.0:
-            wp.launch(contact_lag_kernel, dim=self.sample_count,
-                      inputs=[self._wall, state.x, self.sample_node, self.sample_s,
-                              self.sample_w, self.sample_edge, model.edge_rod, model.edge_radius, self.rod_dhat,
-                              self.rod_kappa, self._ones], outputs=[self.lam, self.lag_normal], device=dev)
+            self._flush_lag(model)
+            self._launch_lag(model, state.x, self._ones)
         nd = model.node_dof.numpy()
         out = []
         for parts in (1, 2):

@@ -98,9 +98,21 @@ def first_wall_contact(w: WallMesh, p0: vec3, dv: vec3, r: f64):
     query = wp.mesh_query_aabb(w.mesh, lo, hi)
     f = int(0)
     toi = f64(2.0)
+    vv = wp.dot(dv, dv)
     while wp.mesh_query_next(query, f):
-        toi = wp.min(toi, swept_sphere_toi(p0, dv, r, w.verts[w.faces[3 * f]], w.verts[w.faces[3 * f + 1]],
-                                           w.verts[w.faces[3 * f + 2]]))
+        a = w.verts[w.faces[3 * f]]
+        b = w.verts[w.faces[3 * f + 1]]
+        c = w.verts[w.faces[3 * f + 2]]
+        # a face inside a ball (centroid, R) farther than R + r from the whole path cannot be
+        # touched (a relative 1e-9 above any round-off of the exact test): skip its exact roots
+        cen = (a + b + c) / f64(3.0)
+        rad = wp.max(wp.length(a - cen), wp.max(wp.length(b - cen), wp.length(c - cen)))
+        t = f64(0.0)
+        if vv > f64(0.0):
+            t = wp.clamp(wp.dot(cen - p0, dv) / vv, f64(0.0), f64(1.0))
+        if wp.length(p0 + dv * t - cen) > (rad + r) * f64(1.0 + 1.0e-9) + f64(1.0e-15):
+            continue
+        toi = wp.min(toi, swept_sphere_toi(p0, dv, r, a, b, c))
     return toi
 
 
@@ -131,24 +143,32 @@ def samples_per_edge(edge_length, radius, wall_radius: float, depth_fraction: fl
 
 
 def build_samples(model, per_edge: np.ndarray):
-    """Sample layout for every rod: S_r points per edge at s = k/S_r (k = 0…S_r−1, k = 0 is the edge's
-    first node) plus each rod's last node. Weights are the trapezoid rule's arc lengths [m] (the
-    barrier is an energy per unit length, so refinement does not change the contact force).
+    """Sample layout for every rod: S_j points on edge j at s = k/S_j (k = 0…S_j−1, k = 0 is the
+    edge's first node) plus each rod's last node. ``per_edge``: S_j per edge (edge_count,), or one S
+    per rod (rod_count,, every edge of the rod alike). Weights are the trapezoid rule's arc lengths
+    [m] (the barrier is an energy per unit length, so refinement does not change the contact
+    force): h_j/S_j inside an edge, half of each neighbouring spacing at a node.
 
     Returns numpy arrays (node, s, weight, edge, rod) of length sample_count.
     """
     nodes, ss, ws, edges, rods = [], [], [], [], []
     rl = model.rest_length.numpy()
+    per_edge = np.asarray(per_edge, dtype=np.int64).reshape(-1)
+    per_rod = len(per_edge) != len(rl)  # (equal lengths: one edge per rod, the same either way)
     for r in range(model.rod_count):
         ns = int(model._node_start_np[r])
         es = int(model._edge_start_np[r])
         n = int(model.rod_segments_np[r])
-        s_count = int(per_edge[r])
         h = rl[es : es + n]
-        k = np.arange(s_count)
+        counts = np.full(n, int(per_edge[r])) if per_rod else per_edge[es : es + n]
+        prev = 0.0  # spacing of the previous edge's samples
         for j in range(n):
-            w = np.full(s_count, h[j] / s_count)
-            w[0] = 0.5 * (h[j] + (h[j - 1] if j > 0 else 0.0)) / s_count
+            s_count = int(counts[j])
+            k = np.arange(s_count)
+            spacing = h[j] / s_count
+            w = np.full(s_count, spacing)
+            w[0] = 0.5 * (spacing + prev)
+            prev = spacing
             nodes.append(np.full(s_count, ns + j))
             ss.append(k / s_count)
             ws.append(w)
@@ -156,7 +176,7 @@ def build_samples(model, per_edge: np.ndarray):
             rods.append(np.full(s_count, r))
         nodes.append([ns + n])
         ss.append([0.0])
-        ws.append([0.5 * h[-1] / s_count])
+        ws.append([0.5 * prev])
         edges.append([es + n - 1])
         rods.append([r])
     cat = np.concatenate
