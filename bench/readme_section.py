@@ -211,6 +211,24 @@ def navigation_section() -> str:
                 "abdominal aorta in mm, cut open at its inlet, and an open carotid bifurcation in cm — and "
                 "generated user-style meshes: the phantom with capped ends, an arch open only at its descending "
                 "aorta in m, a coarse open aortic arch in mm, the phantom subdivided to ≥ 300k triangles):", "", anatomy_table(an["rows"])]
+    prof = _load("profile_navigation.json")
+    if prof and "before" in prof and "after" in prof:
+        b, a = prof["before"], prof["after"]
+        names = ("command", "warm start", "prepare", "graph replays (iterations)", "result", "clearance check", "record")
+
+        def parts(x):
+            p = x["host"]["parts"]
+            return ", ".join(f"{n} {p[n]['ms_per_increment']:.1f}" for n in names if n in p)
+
+        out += ["", f"Where an increment's time goes (`bench/profile_navigation.py`, the default navigation, before / "
+                f"after the speed pass, interleaved runs, best of 3): the full run {b['full_run']['frames_per_second']:.1f} "
+                f"→ **{a['full_run']['frames_per_second']:.1f} increments/s** ({b['full_run']['steps']} / "
+                f"{a['full_run']['steps']} increments, including the first increment's one-time graph capture); "
+                f"increments 4–63 {b['host']['ms_per_increment']:.1f} → {a['host']['ms_per_increment']:.1f} ms each "
+                f"({b['host']['increments_per_s']:.0f} → {a['host']['increments_per_s']:.0f} /s), "
+                f"{b['host']['iterations_per_increment']:.1f} → {a['host']['iterations_per_increment']:.1f} solver "
+                f"iterations at {b['host']['ms_per_iteration_replay']:.2f} → {a['host']['ms_per_iteration_replay']:.2f} ms "
+                f"per replayed iteration. Per increment [ms], before: {parts(b)}; after: {parts(a)}."]
     out.append("")
     return "\n".join(_wrap(line) for line in out)
 

@@ -250,7 +250,7 @@ def test_largest_increment_does_not_tunnel():
         inside, clear = wall.rod_inside(ins.positions, spec.radius)
         assert inside and clear > -delta, (nav.steps, ins.inserted, clear)
         in_contact += clear < dhat
-    assert deepest >= 0.06 and in_contact >= 10, (deepest, in_contact)
+    assert deepest >= 0.06 - 1e-9 and in_contact >= 10, (deepest, in_contact)  # 12 x 5 mm: through the bends
     assert retracted  # the -5 mm increments of the retract-and-retry were checked too
 
 
