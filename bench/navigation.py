@@ -5,9 +5,10 @@ in contact, and the robustness table over procedural phantoms the tests never us
     python -m bench.navigation --part robustness --seeds 101 102 --quick
     python -m bench.navigation --part anatomies          # the real-anatomy table (issue 17)
 
-Targets (issue 11): default navigation ≤ 60 s headless; ≥ 30 increments/s with N ≥ 150 in
-contact; ≥ 90 % of 10 phantoms × 2 targets in different branches reached, none with a node outside
-the lumen. Results: ``bench/results/navigation.json`` and ``navigation_robustness.png``.
+Targets: default navigation ≤ 60 s headless (issue 11) and ≥ 100 increments/s (issue 18); ≥ 100
+increments/s with N ≥ 150 in contact (issue 18; issue 11 asked 30); ≥ 90 % of 10 phantoms × 2
+targets in different branches reached, none with a node outside the lumen; every anatomy reached,
+no sample outside, ≥ 30 increments/s (issues 17, 18). Results: ``bench/results/navigation.json`` and ``navigation_robustness.png``.
 """
 
 from __future__ import annotations
@@ -61,7 +62,8 @@ def default_navigation() -> dict:
     keys = ("reached", "steps", "retractions", "solver_iterations", "iterations_per_step", "wall_time_s",
             "setup_time_s", "frames_per_second", "max_penetration_m", "segments", "route_length_m")
     out = {k: data[k] for k in keys}
-    out.update(exit_code=code, total_time_s=total, target_s=60.0, ok=bool(code == 0 and total <= 60.0))
+    out.update(exit_code=code, total_time_s=total, target_s=60.0, ok=bool(code == 0 and total <= 60.0),
+               target_increments_per_s=100.0, rate_ok=bool(data["frames_per_second"] >= 100.0))
     return out
 
 
@@ -96,8 +98,8 @@ def increments_per_second(segments_min: int = 150, increments: int = 60) -> dict
             "mean_iterations": float(np.mean(its)) if len(its) else None,
             "ms_per_iteration": float(1e3 * wall.sum() / max(its.sum(), 1)) if len(wall) else None,
             "contact_samples": int(getattr(ins.contact, "sample_count", 0)),
-            "target_per_s": 30.0, "outcome": nav.outcome,
-            "ok": bool(len(wall) and len(wall) / wall.sum() >= 30.0 and n >= segments_min)}
+            "target_per_s": 100.0, "outcome": nav.outcome,
+            "ok": bool(len(wall) and len(wall) / wall.sum() >= 100.0 and n >= segments_min)}
 
 
 def robustness(seeds=ROBUSTNESS_SEEDS, *, quick: bool = False) -> dict:

@@ -185,11 +185,11 @@ def navigation_section() -> str:
                f"{nav['route_length_m'] * 1e3:.0f} mm route, {nav['segments']} edges) | ≤ {nav['target_s']:.0f} s | "
                f"**{nav['wall_time_s']:.1f} s** navigating ({nav['steps']} increments, {nav['retractions']} retractions, "
                f"{nav['iterations_per_step']:.1f} iterations per increment), {nav['total_time_s']:.1f} s with set-up |")
-    out.append(f"| increments per second, default (the same run) | ≥ 100 /s (issue 18) | "
-               f"**{nav['frames_per_second']:.0f} /s** |")
+    out.append(f"| increments per second, default (the same run) | ≥ {nav.get('target_increments_per_s', 100.0):.0f} /s "
+               f"(issue 18) | **{nav['frames_per_second']:.0f} /s** |")
     out.append(f"| increments per second, N = {ips['segments']} edges, over the increments in contact "
                f"({ips['increments_in_contact']} of {ips['increments']}; {ips['contact_samples']} contact samples) | "
-               f"≥ {ips['target_per_s']:.0f} /s | "
+               f"≥ {ips['target_per_s']:.0f} /s (issue 18) | "
                f"**{ips['increments_per_second']:.0f} /s** (median {ips['median_iterations']:.0f} iterations per "
                f"increment, {ips['ms_per_iteration']:.1f} ms per iteration) |")
     rows = rob["rows"]
