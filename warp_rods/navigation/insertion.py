@@ -217,6 +217,16 @@ class Insertion:
             g = np.concatenate([g, node])
         return g
 
+    def _check_increment(self) -> tuple[float, float]:
+        """(smallest clearance, penetration) [m] of the state an increment ends on, by :meth:`clearance`,
+        kept for the next warm start and the run's worst values."""
+        cmin = float(np.min(self.clearance()))
+        self._gmin = cmin
+        pen = max(0.0, -cmin)
+        self.worst_penetration = max(self.worst_penetration, pen)
+        self.min_clearance_seen = min(self.min_clearance_seen, cmin)
+        return cmin, pen
+
     @property
     def positions(self) -> np.ndarray:
         return self.state.x.numpy().copy()
@@ -309,12 +319,7 @@ class Insertion:
             self.state.assign(self.previous)
             msg = (f"relaxation {res.status[0]} holding at insertion {self.inserted * 1e3:.2f} mm "
                    f"(residual {res.residual[0]:.3g} > tol {res.tolerance[0]:.3g})")
-        clear = self.clearance()
-        cmin = float(np.min(clear))
-        self._gmin = cmin
-        pen = max(0.0, -cmin)
-        self.worst_penetration = max(self.worst_penetration, pen)
-        self.min_clearance_seen = min(self.min_clearance_seen, cmin)
+        cmin, pen = self._check_increment()
         return IncrementReport(delta=0.0, applied=0.0, inserted=self.inserted, converged=ok,
                                status="converged" if ok else str(res.status[0]), relaxes=1, iterations=it,
                                min_clearance=cmin, max_penetration=pen, solve_time_s=time.perf_counter() - t0,
@@ -358,12 +363,7 @@ class Insertion:
                 self.control.set_base_pose(self.base_start + self.inserted * self.axis, self.frame)
                 break
             self.inserted += step
-        clear = self.clearance()
-        cmin = float(np.min(clear))
-        self._gmin = cmin
-        pen = max(0.0, -cmin)
-        self.worst_penetration = max(self.worst_penetration, pen)
-        self.min_clearance_seen = min(self.min_clearance_seen, cmin)
+        cmin, pen = self._check_increment()
         return IncrementReport(delta=float(delta), applied=self.inserted - start,
                                inserted=self.inserted, converged=ok, status="converged" if ok else status,
                                relaxes=relaxes, iterations=iterations, min_clearance=cmin, max_penetration=pen,
