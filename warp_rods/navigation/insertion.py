@@ -195,6 +195,20 @@ class Insertion:
             k = int(np.argmin(clear))
             raise ValueError(f"the rod does not fit in the sheath: sample {k} has clearance {clear[k]:.3g} m "
                              f"(inlet radius {inlet.radius:.3g} m, rod radius {spec.radius:.3g} m)")
+        self.warm_up()
+
+    def warm_up(self) -> float:
+        """One solver iteration on a scratch copy of the state (the state itself is untouched), so
+        that Warp's module loading (code generation for its hashes, from the kernel cache) and the
+        solver's graph capture happen at set-up rather than in the first increment (~0.25 s of the
+        default navigation's first increment). Returns its wall time [s] (kernel build time,
+        reported apart from the navigation's)."""
+        t0 = time.perf_counter()
+        scratch = self.model.state()
+        scratch.assign(self.state)
+        self.solver.relax(scratch, self.control, max_iterations=1)
+        self.warm_up_time_s = time.perf_counter() - t0
+        return self.warm_up_time_s
 
     # -- geometry checks -------------------------------------------------------------------------
     def samples(self) -> np.ndarray:
