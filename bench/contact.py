@@ -4,6 +4,7 @@ the implicit solver; iterations to converge, and the contact term's cost per ite
 bend–twist term's (kernels timed after warm-up).
 
     python -m bench.contact [--segments 200] [--friction 0.0] [--json bench/results/contact.json]
+    python -m bench.contact --friction 0.1 --json bench/results/contact_friction.json
 
 Per iteration (timed as the solver runs it: the launches recorded in a graph, replayed; also
 launched one by one from Python) the solver calls, for bend–twist: evaluate (energy, gradient, Hessian band) and
