@@ -39,11 +39,16 @@ def profile(segments: int = 100, rods: int = 1, repeats: int = 50) -> dict:
         recorded.append((kernel, dim, list(inputs), list(outputs), device))
         return launch(kernel, dim=dim, inputs=inputs, outputs=outputs, device=device, **kw)
 
+    from warp_rods.rod import launch as replay
+
+    capturing = replay._capturing
     wp.launch = spy
+    replay._capturing = lambda: True  # every launch through wp.launch (no replayed command bypasses the spy)
     try:
         solver.step(solver._work, control)
     finally:
         wp.launch = launch
+        replay._capturing = capturing
     wp.synchronize()
     kernels: dict = collections.OrderedDict()
     for kernel, dim, ins, outs, dev in recorded:
