@@ -157,18 +157,15 @@ class Insertion:
         self.previous = m.state()
         self.control = m.control(field)
         self.device = device
+        from ..terms import default_terms
+        from ..terms.contact import ContactTerm
+
         if terms is None:
-            from ..terms import default_terms
-
-            from ..terms.contact import ContactTerm
-
             terms = default_terms(m, self.control)
             # every increment's start is certified by the insertion's own wall check (see
             # :meth:`clearance`), so the term's start-of-relax check is not run twice
             terms.append(ContactTerm(self.lumen, friction=self.friction, check_start=False, **(contact_options or {})))
         self.terms = terms
-        from ..terms.contact import ContactTerm
-
         self.contact = next((t for t in terms if isinstance(t, ContactTerm)), None)
         self.solver = wr.SolverImplicit(m, terms, tolerance=tolerance, max_iterations=max_iterations, mu0=mu0)
         self.slide_floor = float(slide_floor)
