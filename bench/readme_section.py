@@ -200,6 +200,23 @@ def navigation_section() -> str:
                f"farthest branch end}} | ≥ {rob['target_fraction'] * 100:.0f} % reached, none with a node outside | "
                f"**{rob['reached']} / {rob['cases']} reached, {rob['cases_with_a_node_outside']} with a node outside** "
                f"({retr} retractions in all; {min(times):.1f}–{max(times):.1f} s per case) |")
+    live = _load("viewer_fps_navigate.json")
+    if live and live.get("navigate"):
+        rows_live = live["navigate"]
+        paced = [r for r in rows_live if r["requested_per_s"] is not None]
+        free = next((r for r in rows_live if r["requested_per_s"] is None), None)
+        kept = ", ".join(f"{r['redraws_per_s']:.1f} of {r['requested_per_s']:g} /s" for r in paced)
+        where = "headless Chromium connected" if live.get("browser") else "server side"
+        text = f"**{kept}**" + ("" if all(r["kept"] for r in paced) else " (not all kept)")
+        if free is not None:
+            tick = free["update_ms_median"] + free["increment_ms_median"]
+            text += (f"; unpaced {free['redraws_per_s']:.0f} /s, `viewer.update` {free['update_ms_median']:.1f} ms "
+                     f"of a {tick:.1f} ms tick")
+        if live.get("browser"):
+            msgs = ", ".join(f"{r['browser_ws_messages_per_s']:.0f}" for r in rows_live)
+            text += f"; websocket messages reaching the page per second: {msgs}"
+        out.append(f"| live viewer while navigating (`python -m bench.viewer_fps --navigate --browser`: the "
+                   f"live loop of `scenes.navigate`, {where}) | keeps the requested redraw rate (≥ 90 %) | {text} |")
     if an:
         slow = [r for r in an["rows"] if (r.get("increments_per_s") or 0.0) < an["target_increments_per_s"]]
         out.append(f"| real anatomies and user-style meshes (`--part anatomies`, below) | all reached, no sample "
