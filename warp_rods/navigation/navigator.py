@@ -169,6 +169,7 @@ class Navigator:
         self.outcome = "running"
         self.message = ""
         self._retract_left = 0.0
+        self._warm_up_command()
         self._t0 = time.perf_counter()
         self._solve_time = 0.0
         self.trail = [self.tip.copy()]
@@ -181,6 +182,26 @@ class Navigator:
         self.reach: ReachStatus | None = None
         self._update_reach()
         self.furthest_s, self.furthest_position = self.reach.s_tip, self.tip
+
+    def _warm_up_command(self) -> None:
+        """The command path's one-time costs at set-up rather than in the first increments (as
+        :meth:`Insertion.warm_up` does for the solver): the closed-form feedforward's modules
+        (``analytic``, which imports ``scipy.integrate``: ~60–110 ms) and, for the uniform source,
+        the closed loop's sensitivity module, its unit-field columns' cache and its back-substitution
+        kernel (~20 ms). Nothing here touches the state, the field or the controller's progress."""
+        self.controller._bend_field(math.radians(60.0))  # pure: imports and runs the closed form
+        if self.source != "uniform" or not self.limits.closed_loop:
+            return
+        from ..design.sensitivity import factor_solve, uniform_field_columns
+
+        ins = self.insertion
+        cols = uniform_field_columns(ins.model, ins.state)
+        try:
+            # the factor the insertion's warm-up left (its scratch relax): only the kernel's module
+            # and the solve's buffers are wanted here, the result is dropped
+            factor_solve(ins.solver, ins.control, np.zeros_like(cols))
+        except ValueError:
+            pass
 
     # -- read-outs -----------------------------------------------------------------------------
     @property
