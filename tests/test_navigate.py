@@ -303,3 +303,34 @@ def test_bad_input_is_one_error_line(argv, message, tmp_path, capsys):
     assert len(err) == 1 and err[0].startswith("error:") and message in err[0], err
     if message == "outside the lumen":
         assert "mm" in err[0] and "beyond the wall" in err[0]
+
+
+def test_wall_check_side_with_known_clearances_matches_the_full_query():
+    """The increment check's node sides (``WallCheck.clearance(..., known=)``: the unsigned
+    clearances of the same points from the sample check, only the side decided) against the full
+    signed query without hints, at points near the phantom's wall on both sides (≤ 0.4 mm in and
+    out along the face normals) and far inside. Tolerance: the same side everywhere; inside
+    bitwise equal (the same float64 distance); outside to 4 ulp (−(g + r) − r instead of −d − r
+    rounds differently); asked twice (the second call's side balls and hints)."""
+    from warp_rods.navigation.cases import phantom_case
+    from warp_rods.navigation.wallcheck import WallCheck
+
+    lumen = phantom_case(0, "aneurysm").lumen
+    rng = np.random.default_rng(3)
+    f = lumen.faces[~lumen.cap_faces][rng.choice(int((~lumen.cap_faces).sum()), 300, replace=False)]
+    v = lumen.vertices
+    c = v[f].mean(axis=1)
+    n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    pts = np.concatenate([c + rng.uniform(-4e-4, 4e-4, (len(c), 1)) * n, c - 2e-3 * n])
+    radius, reach = 1e-4, 6e-4
+    wc = WallCheck(lumen, len(pts), radius)
+    ref = WallCheck(lumen, len(pts), radius).clearance(pts, signed=True, reach=reach)
+    assert np.any(ref < -radius) and np.any(ref > 0.0)  # both sides present
+    for _ in range(2):
+        known = wc.clearance(pts, signed=False, reach=reach, balls="samples")
+        got = wc.clearance(pts, signed=True, reach=reach, balls="nodes", known=known)
+        out = ref < -radius
+        np.testing.assert_array_equal(got < -radius, out)
+        np.testing.assert_array_equal(got[~out], ref[~out])
+        np.testing.assert_allclose(got[out], ref[out], rtol=4 * np.finfo(float).eps, atol=0.0)

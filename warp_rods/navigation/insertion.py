@@ -186,6 +186,7 @@ class Insertion:
         # walls are searched within r + 0.2 mm (the BVH query stays local: ~10x cheaper than an
         # unbounded one); a clearance reported as 0.2 mm means "at least 0.2 mm"
         self.check_reach = spec.radius + max(2e-4, 2.0 * self._dhat)
+        self._node_samples = self._find_node_samples()
         clear = self.clearance()
         self._gmin = float(np.min(clear))
         if not np.all(clear > 0.0):
@@ -216,6 +217,21 @@ class Insertion:
         x = self.state.x.numpy()
         return np.concatenate([x, 0.5 * (x[:-1] + x[1:])])
 
+    def _find_node_samples(self) -> np.ndarray:
+        """Index of every node (in order) among :meth:`samples` (a sample at s = 0 of its node is
+        that node exactly: x·1 + x'·0)."""
+        c = self.contact
+        if c is not None and hasattr(c, "sample_points"):
+            c.sample_points(self.model, self.state)  # (sets the term up: its sample layout)
+            node, s = np.asarray(c._sample_node), np.asarray(c._sample_s_np)
+            idx = np.full(self.model.node_count, -1, dtype=np.int64)
+            at_node = np.flatnonzero(s == 0.0)
+            idx[node[at_node]] = at_node
+            if np.any(idx < 0):
+                raise ValueError("the contact term's samples do not include every node")
+            return idx
+        return np.arange(self.model.node_count)
+
     def clearance(self, *, signed: bool = True) -> np.ndarray:
         """Wall distance minus rod radius at :meth:`samples` [m], from :class:`WallCheck` (the
         package's one clearance routine, on the insertion's own check points), looked for within
@@ -224,7 +240,10 @@ class Insertion:
         feature), and a node whose centre left the lumen counts as minus its distance minus r."""
         g = self.wallcheck.clearance(self.samples(), signed=False, reach=self.check_reach, balls="samples")
         if signed:
-            node = self.wallcheck.clearance(self.state.x.numpy(), signed=True, reach=self.check_reach, balls="nodes")
+            # every node is one of the samples (bitwise the same point): its unsigned clearance is
+            # known, only its side is decided here (a node inside repeats its sample's value)
+            node = self.wallcheck.clearance(self.state.x.numpy(), signed=True, reach=self.check_reach, balls="nodes",
+                                            known=g[self._node_samples])
             g = np.concatenate([g, node])
         return g
 

@@ -37,12 +37,24 @@ def wall_clearance_kernel(
     side_d: wp.array(dtype=f64),
     side_out: wp.array(dtype=wp.int32),
     use_hint: int,
+    known: wp.array(dtype=f64),
+    use_known: int,
     # outputs
     clearance: wp.array(dtype=f64),
 ):
     i = wp.tid()
     p = points[i]
-    found, d, q, outside, rim, f, region, k0, k1 = wall_clearance(wall, p, max_dist)
+    found = int(0)
+    d = max_dist
+    if use_known != 0:
+        # the unsigned clearance of this very point, capped at max_dist − radius, is known (the
+        # same point's sample in the check just made, :func:`wall_clearance_ball_kernel`): only
+        # the side is decided here
+        if known[i] < max_dist - radius:
+            found = 1
+            d = known[i] + radius
+    else:
+        found, d, q, outside, rim, f, region, k0, k1 = wall_clearance(wall, p, max_dist)
     if with_sign != 0 and use_hint != 0:
         # a point closer to where its side was last decided than that point's distance to the
         # capped (closed) surface cannot have crossed it: the same side (a relative 1e-9 margin)
@@ -62,6 +74,8 @@ def wall_clearance_kernel(
                     if out_j != 0:
                         d = -d
                     clearance[i] = d - radius
+                    if use_known != 0 and out_j == 0:
+                        clearance[i] = known[i]  # bitwise the sample's value
                     return
     if with_sign != 0:
         # the side of the capped surface (as Lumen.query): outside beyond a cap too. The capped
@@ -86,6 +100,8 @@ def wall_clearance_kernel(
         if s_out != 0:
             d = -d
     clearance[i] = d - radius
+    if use_known != 0 and d > f64(0.0):
+        clearance[i] = known[i]  # bitwise the sample's value
 
 
 @wp.kernel
@@ -153,25 +169,31 @@ class WallCheck:
         self._out = wp.zeros(self.capacity, dtype=f64, device=device)
         self._balls = {}
         self._hints = {}
+        self._known = None
+        self._no_known = wp.zeros(1, dtype=f64, device=device)
         self._no_hint = (wp.zeros(1, dtype=wp.int32, device=device), wp.zeros(1, dtype=vec3, device=device),
                          wp.zeros(1, dtype=f64, device=device), wp.zeros(1, dtype=wp.int32, device=device))
 
     def clearance(self, points: np.ndarray, *, signed: bool = True, reach: float | None = None,
-                  balls: str | None = None) -> np.ndarray:
+                  balls: str | None = None, known: np.ndarray | None = None) -> np.ndarray:
         """g = wall distance − rod radius [m] for ``points`` (M, 3). ``reach`` [m]: only walls within
         this distance are looked for (the BVH search stays local, ~20× faster); farther points get
         g = reach − r. ``signed``: the side from the capped surface's pseudo-normal (slower). ``balls`` (unsigned,
         with ``reach``): the name of a set of points queried again and again (the rod's samples,
         same order each call): each keeps a free ball (:func:`wall_clearance_ball_kernel`) in
         which it needs no query; signed: each remembers its nearest face of the capped surface,
-        whose distance bounds the next sign query; same values either way."""
+        whose distance bounds the next sign query; same values either way. ``known`` (signed, with
+        ``reach``): the unsigned clearances of these very points, capped at ``reach`` − r (an
+        unsigned call with the same ``reach`` just made, e.g. on the rod's samples that include
+        them): the wall query is skipped and only the side decided (a point inside gets exactly
+        its ``known`` value)."""
         p = np.ascontiguousarray(points, dtype=np.float64)
         m = len(p)
         if m > self.capacity:
             self.capacity = m
             self._points = wp.zeros(m, dtype=vec3, device=self.device)
             self._out = wp.zeros(m, dtype=f64, device=self.device)
-        self._points.assign(np.vstack([p, np.zeros((self.capacity - m, 3))]) if m < self.capacity else p)
+        self._points[:m].assign(p)  # (the rows beyond m are not read: every launch has dim m)
         if balls is not None and not signed and reach is not None:
             cache = self._balls.get(balls)
             if cache is None or cache[0].shape[0] != m or cache[4] != reach:
@@ -195,10 +217,16 @@ class WallCheck:
                 hint = (wp.full(m, -1, dtype=wp.int32, device=self.device), wp.zeros(m, dtype=vec3, device=self.device),
                         wp.zeros(m, dtype=f64, device=self.device), wp.zeros(m, dtype=wp.int32, device=self.device))
                 self._hints[balls] = hint
+        use_known = known is not None and signed and reach is not None
+        if use_known:
+            if self._known is None or self._known.shape[0] < m:
+                self._known = wp.zeros(self.capacity, dtype=f64, device=self.device)
+            self._known[:m].assign(np.ascontiguousarray(known, dtype=np.float64))
         launch(wall_clearance_kernel, dim=m, device=self.device,
                   inputs=[self._wall, self._full, self._points, f64(self.radius),
                           f64(self._max_dist if reach is None else reach), int(signed), *hint,
-                          int(hint is not self._no_hint)],
+                          int(hint is not self._no_hint), self._known if use_known else self._no_known,
+                          int(use_known)],
                   outputs=[self._out])
         return self._out.numpy()[:m].copy()
 
