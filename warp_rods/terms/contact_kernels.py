@@ -71,7 +71,8 @@ def contact_ball_kernel(
     with |p − c| < ρ has every wall face farther than r + ĝ: its barrier is 0 and a straight path
     between two such points sweeps no wall (ρ ≤ 0: no ball). A sample still within ρ/2 of the
     centre of the ball it had, or of one of its ``window`` neighbours' on either side, keeps that
-    ball (a ball is valid for any point in it)."""
+    ball (a ball is valid for any point in it); one still at (bitwise) the point where its last
+    query found no ball is not queried again (the same answer)."""
     i = wp.tid()
     e = sample_edge[i]
     rod = edge_rod[e]
@@ -88,6 +89,14 @@ def contact_ball_kernel(
                 ball_center[i] = old_center[j]
                 ball_radius[i] = rb
                 return
+    c = old_center[i]
+    if old_radius[i] == f64(0.0) and c[0] == p[0] and c[1] == p[1] and c[2] == p[2]:
+        # the very point of this sample's last query, which gave no ball (begin_relax right after
+        # begin_increment on the same state): the same query would give none again (a radius 0
+        # that was never queried, the initial one, is merely no ball: always safe)
+        ball_center[i] = p
+        ball_radius[i] = f64(0.0)
+        return
     # the float32 BVH's nearest face, its float64 distance d: within float32 rounding of the
     # nearest face's (ε covers it: 8 ulp of |p|, and a relative 1e-4)
     face = int(0)
