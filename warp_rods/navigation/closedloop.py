@@ -48,8 +48,8 @@ def tip_sensitivity(insertion, source: str, field, params: np.ndarray | None = N
     tesla). ``"magnet"``: ``params`` = (position (3) [m], unit axis (3)) of the dipole ``field``,
     P = 6, position columns per ``scale`` metres. Raises ``ValueError`` when the factor is not
     positive definite (a marginally stable equilibrium)."""
-    from ..design.sensitivity import (equilibrium_sensitivity, factor_is_probe, field_parameter_columns, refactor,
-                                      tip_jacobian, uniform_field_columns)
+    from ..design.sensitivity import (factor_is_probe, field_parameter_columns, refactor, tip_jacobian,
+                                      uniform_field_columns)
 
     m, st, ctl = insertion.model, insertion.state, insertion.control
     if source == "uniform":
@@ -72,7 +72,14 @@ def tip_sensitivity(insertion, source: str, field, params: np.ndarray | None = N
         # itself, positive definite (at the probe's state, one Newton correction at the residual
         # tolerance before the returned one): that factor is used as it is
         refactor(insertion.solver, st, ctl, insertion.terms)
-    dq = equilibrium_sensitivity(insertion.solver, ctl, cols)
+    # dq/dp on the tip's rows only (what tip_jacobian reads: the last two nodes), bitwise the
+    # full solve's there (:mod:`~warp_rods.navigation.tip_solve`)
+    solve = getattr(insertion, "_tip_solve", None)
+    if solve is None or solve.solver is not insertion.solver:
+        from .tip_solve import TipSolve
+
+        solve = insertion._tip_solve = TipSolve(insertion.solver, rows=7)
+    dq = solve(ctl, cols)
     jx, jt = tip_jacobian(m, st, dq)
     return jt, jx
 

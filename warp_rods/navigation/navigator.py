@@ -187,19 +187,17 @@ class Navigator:
         """The command path's one-time costs at set-up rather than in the first increments (as
         :meth:`Insertion.warm_up` does for the solver): the closed-form feedforward's modules
         (``analytic``, which imports ``scipy.integrate``: ~60–110 ms) and, for the uniform source,
-        the closed loop's sensitivity module, its unit-field columns' cache and its back-substitution
-        kernel (~20 ms). Nothing here touches the state, the field or the controller's progress."""
+        the closed loop's sensitivity module, its unit-field columns' cache and its tip-rows solve
+        (~20 ms). Nothing here touches the state, the field or the controller's progress."""
         self.controller._bend_field(math.radians(60.0))  # pure: imports and runs the closed form
         if self.source != "uniform" or not self.limits.closed_loop:
             return
-        from ..design.sensitivity import factor_solve, uniform_field_columns
+        from .closedloop import tip_sensitivity
 
-        ins = self.insertion
-        cols = uniform_field_columns(ins.model, ins.state)
         try:
-            # the factor the insertion's warm-up left (its scratch relax): only the kernel's module
-            # and the solve's buffers are wanted here, the result is dropped
-            factor_solve(ins.solver, ins.control, np.zeros_like(cols))
+            # with the factor the insertion's warm-up left (its scratch relax), not factored again:
+            # only the kernels' modules and the solve's buffers are wanted here, the result is dropped
+            tip_sensitivity(self.insertion, "uniform", self.field, refresh=False)
         except ValueError:
             pass
 
