@@ -53,10 +53,20 @@ def slide_frames(model, state, frame: np.ndarray) -> None:
     """Update ``state``'s tangents, reference frames and twists to its (new) node positions, the
     clamp's frame ``frame`` (columns d1, d2, t) for node 0's twist."""
     f = np.asarray(frame, float)
+    key = tuple(f[:, 2]) + tuple(f[:, 0])
+    clamp = _CLAMP.get(key)
+    if clamp is None:
+        # the same vec3 objects for the same frame: ``launch`` replays a recorded launch only for
+        # arguments it has seen (objects by identity)
+        clamp = _CLAMP[key] = (vec3(*f[:, 2]), vec3(*f[:, 0]))
+        if len(_CLAMP) > 64:
+            _CLAMP.pop(next(iter(_CLAMP)))
     launch(slide_frames_kernel, dim=model.rod_count, device=model.device,
-           inputs=[state.x, model.rod_node_start, model.rod_edge_start, model.rod_segments,
-                   vec3(*f[:, 2]), vec3(*f[:, 0])],
+           inputs=[state.x, model.rod_node_start, model.rod_edge_start, model.rod_segments, *clamp],
            outputs=[state.tangent, state.ref_d1, state.ref_twist])
+
+
+_CLAMP: dict = {}  # clamp frame (t, d1) → its vec3 pair
 
 
 __all__ = ["slide_frames", "slide_frames_kernel"]

@@ -200,8 +200,12 @@ class WallCheck:
                 z = lambda dtype: wp.zeros(m, dtype=dtype, device=self.device)  # noqa: E731
                 cache = [z(vec3), z(f64), z(vec3), z(f64), reach]
                 self._balls[balls] = cache
+            if len(cache) < 6 or cache[5].ptr != self._points.ptr:
+                # one view of the first m points, kept: ``launch`` replays a recorded launch only for
+                # the array objects it has seen (a new slice each call would record a new launch)
+                cache[5:] = [self._points[:m]]
             launch(wall_clearance_ball_kernel, dim=m, device=self.device,
-                      inputs=[self._wall, self._points[:m], f64(self.radius), f64(reach), cache[0], cache[1],
+                      inputs=[self._wall, cache[5], f64(self.radius), f64(reach), cache[0], cache[1],
                               BALL_WINDOW],
                       outputs=[cache[2], cache[3], self._out])
             cache[0], cache[1], cache[2], cache[3] = cache[2], cache[3], cache[0], cache[1]
