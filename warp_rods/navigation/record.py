@@ -83,8 +83,8 @@ def increment_forces(insertion) -> tuple[float, float, float]:
         g = _external_gradient(insertion, others)
         ds = int(m.topology.dof_start[0])
         n = int(m.rod_segments_np[0])
-        g = g[ds : ds + 4 * n + 3]
-        load = load - np.array([g[4 * k : 4 * k + 3] for k in range(n + 1)]).sum(axis=0)  # ... and the field's
+        g = np.append(g[ds : ds + 4 * n + 3], 0.0).reshape(n + 1, 4)[:, :3]  # the nodes' (x, θ) blocks
+        load = load - g.sum(axis=0)  # ... and the field's
     return float(mag.max(initial=0.0)), float(mag.sum()), float(np.dot(-load, insertion.axis))
 
 

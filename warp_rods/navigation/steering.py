@@ -149,15 +149,20 @@ class SteeringCommand:
 
 
 #: Distance [rad] from the root φ* beyond which :meth:`SteeringController._bend_field` decides a
-#: bisection test by the side of φ* (tip_angle changes by ~1e-9 there, far above its round-off).
-ROOT_MARGIN = 1e-9
+#: bisection test by the side of φ* (φ* is found to ~1e-13; tip_angle changes by ≥ 3e-12 there, its
+#: slope dθ/dφ at the navigation's bound load being 0.35–0.74, ≥ 3000× its round-off of ~1e-15;
+#: was 1e-9: the same answers, checked on 800 bends, in fewer tip_angle evaluations).
+ROOT_MARGIN = 1e-11
 
 
-def _bend_root(tip_angle, lam: float, theta: float, lo: float, hi: float):
-    """φ* in [lo, hi] with tip_angle(φ*, λ) = θ (brentq), or None where it is not bracketed."""
+def _bend_root(load_for_tip_angle, lam: float, theta: float, lo: float, hi: float):
+    """φ* in [lo, hi] with tip_angle(φ*, λ) = θ, or None where it is not bracketed: found as the root
+    of λ − load_for_tip_angle(φ, θ) (brentq), the same equation (eq. 41) in its closed-form
+    direction (λ = Φ²(φ, θ)/2, no inner root solve: ~7× cheaper per evaluation than tip_angle); the
+    load bending the tip by θ falls as φ grows, so the two are bracketed alike."""
     from scipy.optimize import brentq
 
-    f = lambda p: float(tip_angle(p, lam)) - theta  # noqa: E731
+    f = lambda p: lam - float(load_for_tip_angle(p, theta))  # noqa: E731
     try:
         if not (f(lo) < 0.0 <= f(hi)):
             return None
@@ -271,7 +276,7 @@ class SteeringController:
         # bisection (40 halvings); its tests tip_angle(mid) < θ are decided by the root φ* of
         # tip_angle(·, λ) = θ (tip_angle increases with φ) where mid lies clearly to one side of
         # it, and evaluated as such only near it: the same answer in about half the evaluations
-        root = _bend_root(tip_angle, lam, theta, lo, hi)
+        root = _bend_root(load_for_tip_angle, lam, theta, lo, hi)
         for _ in range(40):
             mid = 0.5 * (lo + hi)
             if root is not None and abs(mid - root) > ROOT_MARGIN:
