@@ -107,6 +107,12 @@ class RoutePath:
         """(arc length of the closest route point, distance [m]); with ``s_hint``/``window`` only
         segments overlapping [s_hint − window, s_hint + window] are searched."""
         p = np.asarray(p, float)
+        key = (p.tobytes(), s_hint, window)
+        last = getattr(self, "_last_projection", None)
+        if last is not None and last[0] == key:
+            # the same point and window as the last call (the navigator's reach check of the tip,
+            # then the next command's projection of that same tip): the same answer
+            return last[1]
         a, b = self.points[:-1], self.points[1:]
         lo, hi = 0, len(a)
         if s_hint is not None and window is not None:
@@ -118,7 +124,9 @@ class RoutePath:
         q = a + t[:, None] * (b - a)
         d = np.linalg.norm(q - p, axis=1)
         k = int(np.argmin(d))
-        return float(self.s[lo + k] + t[k] * ln[k]), float(d[k])
+        out = (float(self.s[lo + k] + t[k] * ln[k]), float(d[k]))
+        self._last_projection = (key, out)
+        return out
 
 
 @dataclass
