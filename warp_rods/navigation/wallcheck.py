@@ -170,6 +170,7 @@ class WallCheck:
         self._balls = {}
         self._hints = {}
         self._known = None
+        self._views = {}  # m → view of the first m points
         self._no_known = wp.zeros(1, dtype=f64, device=device)
         self._no_hint = (wp.zeros(1, dtype=wp.int32, device=device), wp.zeros(1, dtype=vec3, device=device),
                          wp.zeros(1, dtype=f64, device=device), wp.zeros(1, dtype=wp.int32, device=device))
@@ -193,19 +194,20 @@ class WallCheck:
             self.capacity = m
             self._points = wp.zeros(m, dtype=vec3, device=self.device)
             self._out = wp.zeros(m, dtype=f64, device=self.device)
-        self._points[:m].assign(p)  # (the rows beyond m are not read: every launch has dim m)
+        view = self._views.get(m)
+        if view is None or view.ptr != self._points.ptr:
+            view = self._views[m] = self._points[:m]  # kept: ``launch`` replays for the objects it has seen
+        view.assign(p)  # (the rows beyond m are not read: every launch has dim m)
         if balls is not None and not signed and reach is not None:
             cache = self._balls.get(balls)
             if cache is None or cache[0].shape[0] != m or cache[4] != reach:
                 z = lambda dtype: wp.zeros(m, dtype=dtype, device=self.device)  # noqa: E731
                 cache = [z(vec3), z(f64), z(vec3), z(f64), reach]
                 self._balls[balls] = cache
-            if len(cache) < 6 or cache[5].ptr != self._points.ptr:
-                # one view of the first m points, kept: ``launch`` replays a recorded launch only for
-                # the array objects it has seen (a new slice each call would record a new launch)
-                cache[5:] = [self._points[:m]]
+            # (the kept view of the first m points: ``launch`` replays a recorded launch only for the
+            # array objects it has seen, a new slice each call would record a new launch)
             launch(wall_clearance_ball_kernel, dim=m, device=self.device,
-                      inputs=[self._wall, cache[5], f64(self.radius), f64(reach), cache[0], cache[1],
+                      inputs=[self._wall, view, f64(self.radius), f64(reach), cache[0], cache[1],
                               BALL_WINDOW],
                       outputs=[cache[2], cache[3], self._out])
             cache[0], cache[1], cache[2], cache[3] = cache[2], cache[3], cache[0], cache[1]

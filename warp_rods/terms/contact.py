@@ -418,9 +418,14 @@ class ContactTerm(Term):
         """Positions of the sample points [m], (sample_count, 3)."""
         self._setup(model)
         x = state.x.numpy()
-        s = self._sample_s_np[:, None]
-        nxt = np.minimum(self._sample_node + 1, model.node_count - 1)
-        return x[self._sample_node] * (1.0 - s) + x[nxt] * s
+        lay = getattr(self, "_sample_layout", None)
+        if lay is None:
+            # (node, next node, 1 − s, s) per sample, made once: this runs twice per navigation increment
+            s = self._sample_s_np[:, None]
+            lay = self._sample_layout = (self._sample_node, np.minimum(self._sample_node + 1, model.node_count - 1),
+                                         1.0 - s, s)
+        node, nxt, one_minus_s, s = lay
+        return x[node] * one_minus_s + x[nxt] * s
 
     def min_clearance(self, model, state) -> float:
         """Smallest signed clearance of any sample [m]."""
