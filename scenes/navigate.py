@@ -376,6 +376,8 @@ def main(argv=None) -> int:
 
         res = run_live(args, case, route, nav, build_navigator)
     else:
+        if not args.quiet:
+            import tqdm  # noqa: F401  (the progress bar's module, ~20–40 ms: set-up, not the navigation's time)
         nav._t0 = time.perf_counter()
         res = nav.run(args.max_steps, progress=not args.quiet)
     data = summary(nav, res, route, setup_time)
