@@ -3,8 +3,9 @@
 After every increment's relaxation has converged, the implicit solver holds the LDLᵀ factor of
 the Hessian at the equilibrium, with every term in it: the graded body, the wall barrier and
 friction's lagged stiffness, the magnetic term (torque and, in a non-uniform field, the gradient
-force (∇B)ᵀm). :mod:`warp_rods.design.sensitivity` turns it into dq*/dp = −H⁻¹ ∂g/∂p and the tip
-tangent's Jacobian J = dt_tip/dp (3 × P), t_tip the unit tangent of the last edge:
+force (∇B)ᵀm). :mod:`warp_rods.design.sensitivity` turns it into dq*/dp = −H⁻¹ ∂g/∂p (here solved on
+the tip's rows only, :mod:`~warp_rods.navigation.tip_solve`) and the tip tangent's Jacobian
+J = dt_tip/dp (3 × P), t_tip the unit tangent of the last edge:
 
 * uniform field: p = B (3 components, T; ∂g/∂B exact);
 * magnet: p = (position / D, axis) (6 parameters; D the current distance of the magnet to the tip,
