@@ -147,3 +147,38 @@ def test_magnet_sensitivity_includes_the_gradient_force():
         xm = relax_at(p0 - dp)
         fd = (xp - xm) / (2 * h)
         np.testing.assert_allclose(jx[:, k], fd, rtol=0.05, atol=0.05 * np.abs(jx[:, :3]).max())
+
+
+def test_tip_rows_solve_is_the_full_solve_on_the_tip():
+    """The closed loop's H⁻¹ on the tip's rows (:class:`~warp_rods.navigation.tip_solve.TipSolve`)
+    against the full banded solve (:func:`~warp_rods.design.sensitivity.equilibrium_sensitivity`) at a
+    converged equilibrium in a tube: for ∂g/∂B (nonzero on the magnetised tip only), a right-hand
+    side nonzero everywhere and one nonzero only beyond the last 7 rows' start. Tolerance: bitwise
+    equal on the last 7 DOFs (the skipped terms are products with exact zeros), zero elsewhere."""
+    from types import SimpleNamespace
+
+    from warp_rods.design.sensitivity import equilibrium_sensitivity, uniform_field_columns
+    from warp_rods.navigation.navigator import Navigator
+    from warp_rods.navigation.tip_solve import TipSolve
+
+    c = np.linspace([0.0, 0.0, 0.0], [0.06, 0.0, 0.0], 25)
+    v, f, cap = swept_tube(c, 6e-3, 32)
+    lumen = make_lumen(v, f, cap)
+    inlet = min(lumen.openings, key=lambda o: np.linalg.norm(o.center))
+    route = SimpleNamespace(points=c, clearance=np.full(len(c), 6e-3), min_clearance=6e-3, length=0.06)
+    nav = Navigator(GuidewireSpec(length=0.06, max_edge=3e-3), lumen, inlet, route, c[-1])
+    ins = nav.insertion
+    nav.field.set([0.0, 5e-3, 0.0])
+    for _ in range(15):
+        assert nav.step(auto=False, delta=1e-3).converged
+    m = ins.model
+    rng = np.random.default_rng(1)
+    dense = rng.normal(size=(m.dof_count, 2))
+    late = np.zeros((m.dof_count, 1))
+    late[-3:] = 1.0
+    solve = TipSolve(ins.solver, rows=7)
+    for rhs in (uniform_field_columns(m, ins.state), dense, late):
+        full = equilibrium_sensitivity(ins.solver, ins.control, rhs)
+        tip = solve(ins.control, rhs)
+        np.testing.assert_array_equal(tip[-7:], full[-7:])
+        assert not np.any(tip[:-7])
