@@ -46,8 +46,21 @@ import numpy as np
 
 from ..validation import check_nonnegative, check_positive
 from .robot import Guidewire, GuidewireSpec, build_guidewire, frame_from_tangent
-from .slide_frames import slide_frames
 from .wallcheck import WallCheck
+
+
+def _transport(t_from: np.ndarray, t_to: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rows of ``v`` rotated by the minimal rotations taking unit rows ``t_from`` to ``t_to``."""
+    b = np.cross(t_from, t_to)
+    c = np.einsum("ij,ij->i", t_from, t_to)[:, None]
+    return v * c + np.cross(b, v) + b * (np.einsum("ij,ij->i", b, v)[:, None] / (1.0 + c))
+
+
+def _reference_twist(t_prev, a1_prev, t_next, a1_next, old):
+    """Signed angle about t_next from the transported a1_prev to a1_next, unwrapped near ``old``."""
+    p = _transport(t_prev, t_next, a1_prev)
+    ang = np.arctan2(np.einsum("ij,ij->i", np.cross(p, a1_next), t_next), np.einsum("ij,ij->i", p, a1_next))
+    return ang + 2.0 * np.pi * np.round((old - ang) / (2.0 * np.pi))
 
 
 def slide_along(x: np.ndarray, delta: float, axis: np.ndarray, tip_direction=None, taper: float | None = None) -> np.ndarray:
@@ -286,8 +299,24 @@ class Insertion:
                     # the tip stays where it is: the slide fades out over the distal taper
                     new = slide_along(x, step, self.axis, taper=max(20.0 * step, 0.03))
                     self.tapered += 1
+        # the frames on the host, not in a Warp kernel: a kernel's (FMA-contracted) round-off differs
+        # by ~3e-17, which changed the coarse arch's run (+3 % iterations over 410 increments)
+        tangent_old = st.tangent.numpy()
+        a1_old = st.ref_d1.numpy()
+        twist_old = st.ref_twist.numpy()
+        e = np.diff(new, axis=0)
+        t_new = e / np.linalg.norm(e, axis=1)[:, None]
+        a1 = _transport(tangent_old, t_new, a1_old)
+        a1 -= t_new * np.einsum("ij,ij->i", a1, t_new)[:, None]
+        a1 /= np.linalg.norm(a1, axis=1)[:, None]
+        twist = twist_old.copy()
+        twist[1:-1] = _reference_twist(t_new[:-1], a1[:-1], t_new[1:], a1[1:], twist_old[1:-1])
+        twist[0] = _reference_twist(self.frame[:, 2][None], self.frame[:, 0][None], t_new[:1], a1[:1],
+                                    twist_old[:1])[0]
         st.x.assign(new)
-        slide_frames(self.model, st, self.frame)  # frames transported, reference twists recomputed
+        st.tangent.assign(t_new)
+        st.ref_d1.assign(a1)
+        st.ref_twist.assign(twist)
         if hasattr(st, "base_position"):
             # the slid state belongs to the new base pose: the solver must not carry it again
             st.base_position.assign((self.base_start + (self.inserted + step) * self.axis)[None])
