@@ -334,3 +334,38 @@ def test_wall_check_side_with_known_clearances_matches_the_full_query():
         np.testing.assert_array_equal(got < -radius, out)
         np.testing.assert_array_equal(got[~out], ref[~out])
         np.testing.assert_allclose(got[out], ref[out], rtol=4 * np.finfo(float).eps, atol=0.0)
+
+
+def test_wall_check_lower_bounds_above_a_floor_keep_the_minimum_test_exact():
+    """The warm start's check (``WallCheck.clearance(..., above=floor)``): points certified above the
+    floor by the last exact call's points (1-Lipschitz distance) get a lower bound instead of a
+    query. Against exact clearances of the same moved points (≤ 0.15 mm from the recorded ones, near
+    the phantom's wall inside, floor 20 µm): every value is ≤ the exact one (a lower bound, up to the
+    recorded rounding allowance), every value ≤ the floor is bitwise the exact one, and the minimum's
+    test against the floor agrees, for a set that passes it and one with a point pushed below it."""
+    from warp_rods.navigation.cases import phantom_case
+    from warp_rods.navigation.wallcheck import WallCheck
+
+    lumen = phantom_case(0, "aneurysm").lumen
+    rng = np.random.default_rng(5)
+    f = lumen.faces[~lumen.cap_faces][rng.choice(int((~lumen.cap_faces).sum()), 400, replace=False)]
+    v = lumen.vertices
+    c = v[f].mean(axis=1)
+    n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    radius, reach, floor = 1e-4, 6e-4, 2e-5
+    pts = c - rng.uniform(radius + 2.5e-4, 1.5e-3, (len(c), 1)) * n  # inside, 0.25 to 1.4 mm clear
+    exact = WallCheck(lumen, len(pts), radius)
+    for push in (False, True):
+        wc = WallCheck(lumen, len(pts), radius)
+        wc.clearance(pts, signed=False, reach=reach, balls="samples")  # the exact call records
+        moved = pts + rng.uniform(-1.5e-4, 1.5e-4, pts.shape) / np.sqrt(3.0)
+        if push:
+            moved[7] = c[7] - (radius + 0.5 * floor) * n[7]  # 10 µm clear: below the floor
+        ref = exact.clearance(moved, signed=False, reach=reach)
+        got = wc.clearance(moved, signed=False, reach=reach, balls="samples", above=floor)
+        assert np.all(got <= ref + 1e-12)
+        low = got <= floor
+        np.testing.assert_array_equal(got[low], ref[low])
+        assert (np.min(got) > floor) == (np.min(ref) > floor) == (not push)
+        assert np.count_nonzero(got < ref - 1e-12) > 0  # some points were certified, not queried

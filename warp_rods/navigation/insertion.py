@@ -232,13 +232,16 @@ class Insertion:
             return idx
         return np.arange(self.model.node_count)
 
-    def clearance(self, *, signed: bool = True) -> np.ndarray:
+    def clearance(self, *, signed: bool = True, above: float | None = None) -> np.ndarray:
         """Wall distance minus rod radius at :meth:`samples` [m], from :class:`WallCheck` (the
         package's one clearance routine, on the insertion's own check points), looked for within
         ``check_reach`` (farther: g = reach − r); negative where the surface is outside. ``signed``:
         the nodes are also classified by side (the pseudo-normal of the capped surface's closest
-        feature), and a node whose centre left the lumen counts as minus its distance minus r."""
-        g = self.wallcheck.clearance(self.samples(), signed=False, reach=self.check_reach, balls="samples")
+        feature), and a node whose centre left the lumen counts as minus its distance minus r.
+        ``above`` [m] (unsigned): only whether every sample clears it is wanted; a value above it may
+        be a lower bound (certified by the last exact check's points), every value ≤ it is exact."""
+        g = self.wallcheck.clearance(self.samples(), signed=False, reach=self.check_reach, balls="samples",
+                                     above=None if signed else above)
         if signed:
             # every node is one of the samples (bitwise the same point): its unsigned clearance is
             # known, only its side is decided here (a node inside repeats its sample's value)
@@ -323,7 +326,7 @@ class Insertion:
         # every sample of the slid rod must keep a quarter of the previous smallest clearance (or
         # of the barrier's activation distance): the solver then starts well inside the barrier
         floor = self.slide_floor * min(self._gmin, self._dhat)
-        if not np.min(self.clearance(signed=False)) > floor:
+        if not np.min(self.clearance(signed=False, above=floor)) > floor:
             st.assign(self.previous)
             return False
         return True

@@ -114,6 +114,11 @@ def wall_clearance_ball_kernel(
     old_center: wp.array(dtype=vec3),
     old_radius: wp.array(dtype=f64),
     window: int,
+    # certified points of the last exact call (a point and a lower bound of its clearance there)
+    lb_point: wp.array(dtype=vec3),
+    lb_value: wp.array(dtype=f64),
+    above: wp.array(dtype=f64),
+    use_lb: int,
     # outputs
     ball_center: wp.array(dtype=vec3),
     ball_radius: wp.array(dtype=f64),
@@ -125,7 +130,14 @@ def wall_clearance_ball_kernel(
     the wall (the distance is 1-Lipschitz), where the capped clearance is reach − r exactly. A
     point outside its ball is queried within 2·reach and takes a new ball there. The balls of
     the ``window`` neighbours on either side count too (a ball is valid for any point in it: a
-    rod sliding along itself moves its samples into their neighbours' balls)."""
+    rod sliding along itself moves its samples into their neighbours' balls).
+
+    ``use_lb`` = 0 (exact): every point also records itself and a certified lower bound of its
+    clearance (``lb_point``, ``lb_value``: the value less the rounding allowance ε). ``use_lb`` = 1
+    (only whether every clearance exceeds ``above[0]`` is wanted): a point outside the balls whose
+    clearance is certified above ``above[0]`` by a recorded point q of itself or a ``window``
+    neighbour, lb(q) − |p − q| > above (1-Lipschitz), gets that lower bound instead of a query
+    (and no ball); every value that is ≤ ``above`` is exact, so the minimum's test against it is."""
     i = wp.tid()
     p = points[i]
     n = points.shape[0]
@@ -137,7 +149,21 @@ def wall_clearance_ball_kernel(
                 clearance[i] = reach - radius
                 ball_center[i] = old_center[j]
                 ball_radius[i] = rb
+                if use_lb == 0:
+                    lb_point[i] = p
+                    lb_value[i] = reach - radius  # every point of the ball is farther than reach
                 return
+    if use_lb != 0:
+        best = f64(-1.0e30)
+        for k in range(2 * window + 1):
+            j = i + wp.where(k % 2 == 0, k / 2, -(k + 1) / 2)
+            if j >= 0 and j < n and j < lb_value.shape[0]:
+                best = wp.max(best, lb_value[j] - wp.length(p - lb_point[j]))
+        if best > above[0]:
+            clearance[i] = best
+            ball_center[i] = p
+            ball_radius[i] = f64(0.0)
+            return
     bound = f64(2.0) * reach
     found, d, q, outside, rim, f, region, k0, k1 = wall_clearance(wall, p, bound)
     if found == 0:
@@ -147,6 +173,9 @@ def wall_clearance_ball_kernel(
     ball_center[i] = p
     ball_radius[i] = wp.max(d - reach - eps, f64(0.0))
     clearance[i] = wp.min(d, reach) - radius
+    if use_lb == 0:
+        lb_point[i] = p
+        lb_value[i] = wp.min(d, reach) - radius - eps
 
 
 #: Neighbours on either side whose free balls a point may use (:func:`wall_clearance_ball_kernel`).
@@ -171,12 +200,14 @@ class WallCheck:
         self._hints = {}
         self._known = None
         self._views = {}  # m → view of the first m points
+        self._above = wp.zeros(1, dtype=f64, device=device)
         self._no_known = wp.zeros(1, dtype=f64, device=device)
         self._no_hint = (wp.zeros(1, dtype=wp.int32, device=device), wp.zeros(1, dtype=vec3, device=device),
                          wp.zeros(1, dtype=f64, device=device), wp.zeros(1, dtype=wp.int32, device=device))
 
     def clearance(self, points: np.ndarray, *, signed: bool = True, reach: float | None = None,
-                  balls: str | None = None, known: np.ndarray | None = None) -> np.ndarray:
+                  balls: str | None = None, known: np.ndarray | None = None,
+                  above: float | None = None) -> np.ndarray:
         """g = wall distance − rod radius [m] for ``points`` (M, 3). ``reach`` [m]: only walls within
         this distance are looked for (the BVH search stays local, ~20× faster); farther points get
         g = reach − r. ``signed``: the side from the capped surface's pseudo-normal (slower). ``balls`` (unsigned,
@@ -187,7 +218,10 @@ class WallCheck:
         ``reach``): the unsigned clearances of these very points, capped at ``reach`` − r (an
         unsigned call with the same ``reach`` just made, e.g. on the rod's samples that include
         them): the wall query is skipped and only the side decided (a point inside gets exactly
-        its ``known`` value)."""
+        its ``known`` value). ``above`` [m] (unsigned, with ``balls``): only whether every value
+        exceeds it is wanted: a point certified above it by one the last exact call of the same
+        ``balls`` recorded (itself or a neighbour, by the 1-Lipschitz distance) is not queried and
+        gets that lower bound; every value ≤ ``above`` is exact (:func:`wall_clearance_ball_kernel`)."""
         p = np.ascontiguousarray(points, dtype=np.float64)
         m = len(p)
         if m > self.capacity:
@@ -202,13 +236,16 @@ class WallCheck:
             cache = self._balls.get(balls)
             if cache is None or cache[0].shape[0] != m or cache[4] != reach:
                 z = lambda dtype: wp.zeros(m, dtype=dtype, device=self.device)  # noqa: E731
-                cache = [z(vec3), z(f64), z(vec3), z(f64), reach]
+                cache = [z(vec3), z(f64), z(vec3), z(f64), reach, z(vec3),
+                         wp.full(m, -np.inf, dtype=f64, device=self.device)]
                 self._balls[balls] = cache
+            if above is not None:
+                self._above.assign(np.array([float(above)]))  # (an array: the launch is replayed)
             # (the kept view of the first m points: ``launch`` replays a recorded launch only for the
             # array objects it has seen, a new slice each call would record a new launch)
             launch(wall_clearance_ball_kernel, dim=m, device=self.device,
                       inputs=[self._wall, view, f64(self.radius), f64(reach), cache[0], cache[1],
-                              BALL_WINDOW],
+                              BALL_WINDOW, cache[5], cache[6], self._above, int(above is not None)],
                       outputs=[cache[2], cache[3], self._out])
             cache[0], cache[1], cache[2], cache[3] = cache[2], cache[3], cache[0], cache[1]
             return self._out.numpy()[:m].copy()
