@@ -3,8 +3,9 @@
 After every increment's relaxation has converged, the implicit solver holds the LDLᵀ factor of
 the Hessian at the equilibrium, with every term in it: the graded body, the wall barrier and
 friction's lagged stiffness, the magnetic term (torque and, in a non-uniform field, the gradient
-force (∇B)ᵀm). :mod:`warp_rods.design.sensitivity` turns it into dq*/dp = −H⁻¹ ∂g/∂p and the tip
-tangent's Jacobian J = dt_tip/dp (3 × P), t_tip the unit tangent of the last edge:
+force (∇B)ᵀm). :mod:`warp_rods.design.sensitivity` turns it into dq*/dp = −H⁻¹ ∂g/∂p (here solved on
+the tip's rows only, :mod:`~warp_rods.navigation.tip_solve`) and the tip tangent's Jacobian
+J = dt_tip/dp (3 × P), t_tip the unit tangent of the last edge:
 
 * uniform field: p = B (3 components, T; ∂g/∂B exact);
 * magnet: p = (position / D, axis) (6 parameters; D the current distance of the magnet to the tip,
@@ -48,8 +49,8 @@ def tip_sensitivity(insertion, source: str, field, params: np.ndarray | None = N
     tesla). ``"magnet"``: ``params`` = (position (3) [m], unit axis (3)) of the dipole ``field``,
     P = 6, position columns per ``scale`` metres. Raises ``ValueError`` when the factor is not
     positive definite (a marginally stable equilibrium)."""
-    from ..design.sensitivity import (equilibrium_sensitivity, factor_is_probe, field_parameter_columns, refactor,
-                                      tip_jacobian, uniform_field_columns)
+    from ..design.sensitivity import (factor_is_probe, field_parameter_columns, refactor, tip_jacobian,
+                                      uniform_field_columns)
 
     m, st, ctl = insertion.model, insertion.state, insertion.control
     if source == "uniform":
@@ -72,7 +73,14 @@ def tip_sensitivity(insertion, source: str, field, params: np.ndarray | None = N
         # itself, positive definite (at the probe's state, one Newton correction at the residual
         # tolerance before the returned one): that factor is used as it is
         refactor(insertion.solver, st, ctl, insertion.terms)
-    dq = equilibrium_sensitivity(insertion.solver, ctl, cols)
+    # dq/dp on the tip's rows only (what tip_jacobian reads: the last two nodes), bitwise the
+    # full solve's there (:mod:`~warp_rods.navigation.tip_solve`)
+    solve = getattr(insertion, "_tip_solve", None)
+    if solve is None or solve.solver is not insertion.solver:
+        from .tip_solve import TipSolve
+
+        solve = insertion._tip_solve = TipSolve(insertion.solver, rows=7)
+    dq = solve(ctl, cols)
     jx, jt = tip_jacobian(m, st, dq)
     return jt, jx
 
