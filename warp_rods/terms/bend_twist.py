@@ -45,9 +45,51 @@ from .bend_twist_stencil import (  # noqa: F401  (re-exported: the stencil's fun
 
 wp.set_module_options({"enable_backward": False})
 
-#: ``hessian`` argument of the eval kernel: 0 none, 1 analytic, 2 central differences (reference)
-HESSIAN_ANALYTIC = wp.constant(1)
-HESSIAN_FD = wp.constant(2)
+def _pull_back_terms(i: int, j: int):
+    """H_q[i, j] = Σ c·H_u[a, b] of the constant Jacobian ∂u/∂q (:func:`stencil_map`) as a tuple of
+    (sign, a, b), in the order the products were summed before (so the sums are bitwise the same)."""
+    def smap(k):
+        if k < 3:
+            return ((k, -1.0),)
+        if k == 3:
+            return ((6, 1.0),)
+        if k < 7:
+            return ((k - 4, 1.0), (k - 1, -1.0))
+        if k == 7:
+            return ((7, 1.0),)
+        return ((k - 5, 1.0),)
+    return tuple((ci * cj, a, b) for a, ci in smap(i) for b, cj in smap(j))
+
+
+#: The pull-back's terms per lower-triangle entry (i ≥ j) of the 11×11 stencil Hessian: Python data
+#: read by ``wp.static`` so every index and sign is a constant of the unrolled loops.
+_PULL_BACK = tuple(tuple(_pull_back_terms(i, j) for j in range(i + 1)) for i in range(11))
+
+
+@wp.func
+def add_stencil_hessian(h8: mat88, band: wp.array2d(dtype=f64), base: int, kmin: int):
+    """Add H_q = Jᵀ H_u J (J = ∂u/∂q: e = x_{i+1} − x_i, constant) of one stencil to the band, rows and
+    columns from ``kmin`` on (4 at a clamp: the ghost DOFs are not unknowns).
+
+    Unrolled over the 66 lower-triangle entries with constant indices and signs (was: a runtime
+    double loop over :func:`stencil_map` with products of ±1 coefficients, ~60 % of the kernel)."""
+    for i in range(11):
+        if wp.static(i) >= kmin:
+            for j in range(wp.static(i + 1)):
+                if wp.static(j) >= kmin:
+                    v = f64(0.0)
+                    for t in range(wp.static(len(_PULL_BACK[i][j]))):
+                        h = h8[wp.static(_PULL_BACK[i][j][t][1]), wp.static(_PULL_BACK[i][j][t][2])]
+                        if wp.static(t == 0):
+                            if wp.static(_PULL_BACK[i][j][t][0] > 0.0):
+                                v = h
+                            else:
+                                v = -h
+                        elif wp.static(_PULL_BACK[i][j][t][0] > 0.0):
+                            v = v + h
+                        else:
+                            v = v - h
+                    add_band(band, base + wp.static(i), base + wp.static(j), v)
 
 
 @wp.kernel
@@ -67,7 +109,7 @@ def bend_twist_eval_kernel(
     stiffness: wp.array(dtype=vec3),
     rest_strain: wp.array(dtype=vec3),
     active: wp.array(dtype=wp.int32),
-    hessian: int,  # 0 none, HESSIAN_ANALYTIC, HESSIAN_FD
+    hessian: int,  # 0 none, 1 the analytic Hessian
     # outputs
     grad: wp.array(dtype=f64),
     band: wp.array2d(dtype=f64),
@@ -85,44 +127,69 @@ def bend_twist_eval_kernel(
     mref = ref_twist[n]
     stiff = stiffness[n]
     rest = rest_strain[n]
-    vor = voronoi_length[n]
-    inv_l = f64(1.0) / vor
+    inv_l = f64(1.0) / voronoi_length[n]
     u = to_intrinsic(q)
     en, g8 = bend_twist_gradient(u, t0, a10, t1, a11, mref, stiff, rest, inv_l)
-    g = to_stencil(g8)
-    if kind == NODE_CLAMP:
-        # the clamp's e_a and θ_a are data, not functions of the DOFs: pull back only e_b, θ_b
-        g = to_stencil(vec8(f64(0.0), f64(0.0), f64(0.0), g8[3], g8[4], g8[5], f64(0.0), g8[7]))
     wp.atomic_add(energy, rod, en)
     wp.atomic_add(energy_abs, rod, en)
     base = node_dof[n] - 4
     kmin = int(0)
     vmin = int(0)
     if kind == NODE_CLAMP:
+        # the clamp's e_a and θ_a are data, not functions of the DOFs: pull back only e_b, θ_b
+        g8 = vec8(f64(0.0), f64(0.0), f64(0.0), g8[3], g8[4], g8[5], f64(0.0), g8[7])
         kmin = 4  # the ghost DOFs are not unknowns
         vmin = 3  # e_a and θ_a are the clamp's: only e_b and θ_b vary
-    for k in range(kmin, 11):
-        wp.atomic_add(grad, base + k, g[k])
+    g = to_stencil(g8)
+    for k in range(11):
+        if wp.static(k) >= kmin:
+            wp.atomic_add(grad, base + wp.static(k), g[wp.static(k)])
     if hessian != 0:
         # H_u over the intrinsic variables (8 at an interior node, 4 at the clamp), pulled back to
         # the stencil's DOFs: H_q = Jᵀ H_u J (J constant: e = x_{i+1} − x_i)
-        h8 = mat88()
-        if hessian == HESSIAN_FD:
-            h8 = bend_twist_hessian_fd(u, t0, a10, t1, a11, mref, stiff, rest, inv_l, vor, vmin)
-        else:
-            h8 = bend_twist_hessian(u, t0, a10, t1, a11, mref, stiff, rest, inv_l, vmin)
-        for i in range(kmin, 11):
-            ui1, ci1, ui2, ci2 = stencil_map(i)
-            for j in range(kmin, i + 1):
-                uj1, cj1, uj2, cj2 = stencil_map(j)
-                v = ci1 * cj1 * h8[ui1, uj1]
-                if uj2 >= 0:
-                    v = v + ci1 * cj2 * h8[ui1, uj2]
-                if ui2 >= 0:
-                    v = v + ci2 * cj1 * h8[ui2, uj1]
-                    if uj2 >= 0:
-                        v = v + ci2 * cj2 * h8[ui2, uj2]
-                add_band(band, base + i, base + j, v)
+        add_stencil_hessian(bend_twist_hessian(u, t0, a10, t1, a11, mref, stiff, rest, inv_l, vmin), band, base, kmin)
+
+
+@wp.kernel
+def bend_twist_fd_hessian_kernel(
+    x: wp.array(dtype=vec3),
+    theta: wp.array(dtype=f64),
+    tangent: wp.array(dtype=vec3),
+    ref_d1: wp.array(dtype=vec3),
+    ref_twist: wp.array(dtype=f64),
+    base_d1: wp.array(dtype=vec3),
+    base_tangent: wp.array(dtype=vec3),
+    node_rod: wp.array(dtype=wp.int32),
+    node_edge: wp.array(dtype=wp.int32),
+    node_kind: wp.array(dtype=wp.int32),
+    node_dof: wp.array(dtype=wp.int32),
+    voronoi_length: wp.array(dtype=f64),
+    stiffness: wp.array(dtype=vec3),
+    rest_strain: wp.array(dtype=vec3),
+    active: wp.array(dtype=wp.int32),
+    # outputs
+    band: wp.array2d(dtype=f64),
+):
+    """The reference Hessian (central differences of the analytic gradient) added to the band; the
+    energy and gradient come from :func:`bend_twist_eval_kernel` (launched with ``hessian`` 0). A
+    kernel of its own so that the analytic one carries no FD branch."""
+    n = wp.tid()
+    kind = node_kind[n]
+    if kind == NODE_END:
+        return
+    rod = node_rod[n]
+    if active[rod] == 0:
+        return
+    q, t0, a10, t1, a11 = gather_stencil(n, rod, kind, node_edge, x, theta, tangent, ref_d1, base_d1, base_tangent)
+    vor = voronoi_length[n]
+    kmin = int(0)
+    vmin = int(0)
+    if kind == NODE_CLAMP:
+        kmin = 4
+        vmin = 3
+    h8 = bend_twist_hessian_fd(to_intrinsic(q), t0, a10, t1, a11, ref_twist[n], stiffness[n], rest_strain[n],
+                               f64(1.0) / vor, vor, vmin)
+    add_stencil_hessian(h8, band, node_dof[n] - 4, kmin)
 
 
 @wp.kernel
@@ -209,16 +276,15 @@ class BendTwistTerm(Term):
         self.hessian = hessian
 
     def evaluate(self, model, state, control, out, active, hessian=True):
-        launch(
-            bend_twist_eval_kernel,
-            dim=model.node_count,
-            inputs=[state.x, state.theta, state.tangent, state.ref_d1, state.ref_twist, control.base_d1,
-                    control.base_tangent, model.node_rod, model.node_edge, model.node_kind, model.node_dof,
-                    model.voronoi_length, model.bend_twist_stiffness, model.rest_strain, active,
-                    0 if not hessian else (2 if self.hessian == "finite_difference" else 1)],
-            outputs=[out.grad, out.band, out.energy, out.energy_abs],
-            device=model.device,
-        )
+        fd = hessian and self.hessian == "finite_difference"
+        common = [state.x, state.theta, state.tangent, state.ref_d1, state.ref_twist, control.base_d1,
+                  control.base_tangent, model.node_rod, model.node_edge, model.node_kind, model.node_dof,
+                  model.voronoi_length, model.bend_twist_stiffness, model.rest_strain, active]
+        launch(bend_twist_eval_kernel, dim=model.node_count, inputs=[*common, int(hessian and not fd)],
+               outputs=[out.grad, out.band, out.energy, out.energy_abs], device=model.device)
+        if fd:
+            launch(bend_twist_fd_hessian_kernel, dim=model.node_count, inputs=common, outputs=[out.band],
+                   device=model.device)
 
     def energy(self, model, state, control, energy, energy_abs, active):
         launch(
