@@ -93,6 +93,11 @@ def residual_kernel(
     wp.atomic_max(residual, rod, r)
 
 
+@wp.kernel
+def _fill_int_kernel(a: wp.array(dtype=wp.int32), value: int):
+    a[wp.tid()] = value
+
+
 class RelaxSolver:
     """Base of the relaxation solvers: one relaxation loop (:meth:`relax`) over the step a
     subclass implements.
@@ -137,6 +142,7 @@ class RelaxSolver:
         self._tolerance_in = wp.array(self.tolerance_effective, dtype=f64, device=dev)
         self.use_graph = use_graph
         self._graph_cache = None
+        self._aux_graphs = {}
         self._terms_for = None
         #: graphs recorded so far (a relax whose control changed only in its data replays, not records)
         self.graph_captures = 0
@@ -246,7 +252,8 @@ class RelaxSolver:
             hook = getattr(term, "begin_increment", None)  # Term subclasses have it; duck-typed terms may not
             if hook is not None:
                 hook(m, work, control)
-        self.prepare(work, control)
+        self._run_captured("prepare", graph, control, lambda: self.prepare(work, control),
+                           self.prepare_capturable(control))
         for term in self._terms(control):
             term.begin_relax(m, work, control)
         bar = None
@@ -277,6 +284,9 @@ class RelaxSolver:
                     bar.refresh()
                 if running == 0:
                     break
+        # the report's residual at the returned state, evaluated on the working state (the same
+        # data as ``state`` after the copy below, and the arrays the captured graphs point into)
+        self._run_captured("result", graph, control, lambda: self._evaluate_final(work, control), True)
         wp.synchronize_device(m.device)
         if bar is not None:
             bar.close()
@@ -284,6 +294,47 @@ class RelaxSolver:
         elapsed = time.perf_counter() - t0
         iterations, escapes = self.iteration_counts()
         return self._result(state, control, elapsed, iterations, escapes)
+
+    def prepare_capturable(self, control) -> bool:
+        """Whether :meth:`prepare` is kernel launches only for this control (then it is recorded
+        once and replayed like the step; default False)."""
+        return False
+
+    def _run_captured(self, label: str, graph, control, body, capturable: bool) -> None:
+        """Run ``body`` (kernel launches on the working state): by replaying its graph, recorded
+        with the step's (:meth:`_graph`), where there is one, else directly. ~0.2 µs per recorded
+        launch instead of ~10 µs of Python each: prepare and the final residual were ~0.4 ms of a
+        2 ms solve at N = 100."""
+        aux = self._aux_graphs.get(label) if graph is not None and capturable else None
+        if aux is None:
+            body()
+        else:
+            wp.capture_launch(aux)
+
+    def _record_aux(self, control) -> None:
+        """Record prepare (where :meth:`prepare_capturable`) and the final evaluation for the
+        current key, each run once directly first (modules loaded, lazy buffers allocated; the
+        working state is assigned again by :meth:`relax` afterwards). Here, with the step's graph,
+        so that no capture runs in a worker thread (:func:`~warp_rods.solvers.parallel.relax_parallel`:
+        CPU capture is global)."""
+        work = self._work
+        bodies = {"result": lambda: self._evaluate_final(work, control)}
+        if self.prepare_capturable(control):
+            bodies["prepare"] = lambda: self.prepare(work, control)
+        for label, body in bodies.items():
+            body()
+            wp.synchronize_device(self.model.device)
+            try:
+                with wp.ScopedCapture(device=self.model.device, force_module_load=False) as cap:
+                    body()
+            except Exception:  # pragma: no cover  (the step's capture worked: these should too)
+                continue
+            self._aux_graphs[label] = cap.graph
+
+    def _evaluate_final(self, state, control) -> None:
+        """Energy, gradient and residual of every rod at ``state`` (for the report)."""
+        launch(_fill_int_kernel, dim=self.active.shape[0], inputs=[self.active, 1], device=self.model.device)
+        self.evaluate_residual(state, control)
 
     # -- graph capture ------------------------------------------------------------------------
     def capture(self, state, control) -> None:
@@ -325,6 +376,8 @@ class RelaxSolver:
             self.use_graph = False
             return None
         self._graph_cache = (key, graph)
+        self._aux_graphs = {}  # prepare and the final evaluation, recorded for this key
+        self._record_aux(control)
         self.graph_captures += 1
         return graph
 
@@ -352,9 +405,8 @@ class RelaxSolver:
                   outputs=[self.residual], device=m.device)
 
     def _result(self, state, control, elapsed: float, iterations: np.ndarray, escapes: np.ndarray) -> RelaxResult:
-        """Report at the returned state: the residual is evaluated once more there, for every rod."""
-        self.active.fill_(1)
-        self.evaluate_residual(state, control)
+        """Report at the returned state (its residual and energy, for every rod, were evaluated by
+        :meth:`_evaluate_final` at the end of :meth:`relax`)."""
         status = self.status.numpy().copy()
         codes = np.where(status == RUNNING, self.running_codes(), status)
         # safety net: never call a rod converged whose final residual is far above its tolerance

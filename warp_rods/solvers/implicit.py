@@ -188,12 +188,21 @@ class SolverImplicit(RelaxSolver):
         a.zero(hessian=False)
         for term in self._terms(control):
             term.energy(m, state, control, a.energy, a.energy_abs, self.active)
-        wp.synchronize_device(m.device)
         wp.launch(init_rods_kernel, dim=m.rod_count, inputs=[a.energy, self._tolerance_in, f64(self._mu0())],
                   outputs=[self.status, self.mu, self.nu, self.step_scale, self.rod_iterations, self.escapes,
                            self.tolerance_rod, self.corrected, self.singular], device=m.device)
         wp.launch(status_active_kernel, dim=m.rod_count, inputs=[self.status], outputs=[self.active],
                   device=m.device)
+
+    def prepare_capturable(self, control) -> bool:
+        """Kernel launches only unless a term limits steps (the contact term's carry check and its
+        ``check_jump`` run on the host)."""
+        return not any(term.has_step_limit for term in self._terms(control))
+
+    def _graph_key(self, control) -> tuple:
+        # the scalars the recorded launches carry by value: a changed setting records anew
+        return (*super()._graph_key(control), self._mu0(), self.mu_min, self.mu_max, self.indefinite_residual,
+                self.mu_shrink, self.decrement_tolerance, self.retraction)
 
     def step(self, state, control) -> None:
         """One pseudo-time step for every running rod (no allocation: capturable)."""
