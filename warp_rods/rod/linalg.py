@@ -18,9 +18,12 @@ from .._types import BAND, f64
 
 wp.set_module_options({"enable_backward": False})
 
-#: The factorisation's window of previous rows of L (rows 1…BAND back; row 0 unused).
-RowWindow = wp.types.matrix(shape=(BAND + 1, BAND + 1), dtype=wp.float64)
+#: The factorisation's ring of the previous BAND rows: ring[slot, 0] = d of the row in ``slot``,
+#: ring[slot, p] = L[row, row − p] (p = 1 … BAND − 1: row j needs L[j − a, j − b] for 1 ≤ a < b ≤ BAND).
+RowRing = wp.types.matrix(shape=(BAND, BAND), dtype=wp.float64)
 BandRow = wp.types.vector(length=BAND + 1, dtype=wp.float64)
+RingVec = wp.types.vector(length=BAND, dtype=wp.float64)
+RingInt = wp.types.vector(length=BAND, dtype=wp.int32)
 
 #: Modes of one rod in one iteration of the implicit solver.
 MODE_IDLE = wp.constant(0)  # rod not active
@@ -73,58 +76,66 @@ def ldlt_solve_kernel(
     neg = int(0)
     kneg = int(-1)
     dmin = f64(0.0)
-    # The previous BAND rows of L live in a local window that shifts by one row per row:
-    # win[m, p] = L[j−m, j−m−p] (p ≥ 1), win[m, 0] = d_{j−m}. Every index below is a constant of
-    # the unrolled loops (BAND is fixed), so the inner products run on registers/stack slots
-    # instead of three 2D array loads each; the factor array is written once per entry (solves).
-    win = RowWindow()
-    ywin = BandRow()  # ywin[b] = y_{j−b} of the forward substitution
-    for j in range(n):
-        r = s + j
-        sh = shift * damping[r]
-        # row j of L: L[j, j−a] = (A[j, j−a] − Σ_{b>a} (L[j, j−b] d_{j−b}) L[j−a, j−b]) / d_{j−a}
-        u = BandRow()  # u[b] = L[j, j−b] d_{j−b}
-        lrow = BandRow()  # lrow[b] = L[j, j−b]
-        for t in range(wp.static(BAND)):
-            if wp.static(BAND - t) <= j:
-                acc = shifted_entry(band, fixed, r, r - wp.static(BAND - t), sh)
-                for c in range(wp.static(t)):
-                    if wp.static(BAND - t + 1 + c) <= j:
-                        acc = acc - u[wp.static(BAND - t + 1 + c)] * win[wp.static(BAND - t), wp.static(1 + c)]
-                u[wp.static(BAND - t)] = acc
-                lja = acc / win[wp.static(BAND - t), 0]
-                lrow[wp.static(BAND - t)] = lja
-                factor[r, wp.static(BAND - t)] = lja
-        aj = shifted_entry(band, fixed, r, r, sh)
-        dj = aj
-        for t in range(wp.static(BAND)):
-            if wp.static(t + 1) <= j:
-                dj = dj - lrow[wp.static(t + 1)] * u[wp.static(t + 1)]
-        if not (dj > f64(1.0e-13) * wp.abs(aj)):
-            neg = neg + 1
-            if kneg < 0 or dj < dmin:
-                kneg = j
-                dmin = dj
-            if not (dj < f64(0.0)):
-                dj = f64(-1.0e-300)  # exactly singular: keep going, report it as non-positive
-        factor[r, 0] = dj
-        # forward substitution for this row: y_j = −g_j − Σ_b L[j, j−b] y_{j−b}; δ_j ← y_j / d_j
-        yj = f64(0.0)
-        if fixed[r] == 0:
-            yj = -grad[r]
-        for t in range(wp.static(BAND)):
-            if wp.static(t + 1) <= j:
-                yj = yj - lrow[wp.static(t + 1)] * ywin[wp.static(t + 1)]
-        delta[r] = yj / dj
-        for t in range(wp.static(BAND - 1)):
-            ywin[wp.static(BAND - t)] = ywin[wp.static(BAND - t - 1)]
-        ywin[1] = yj
-        for t in range(wp.static(BAND - 1)):
-            for p in range(wp.static(BAND + 1)):
-                win[wp.static(BAND - t), wp.static(p)] = win[wp.static(BAND - t - 1), wp.static(p)]
-        win[1, 0] = dj
-        for t in range(wp.static(BAND)):
-            win[1, wp.static(t + 1)] = lrow[wp.static(t + 1)]
+    # The previous BAND rows of L live in a ring indexed by row mod BAND; the row loop is unrolled
+    # by BAND (static phase ph = j mod BAND), so every ring slot and band column below is a constant
+    # (registers/stack slots, no copies: the window that shifted by one row per row moved ~110
+    # values a row, most of the kernel). Rows before the rod's first are phantoms with L = 0,
+    # d = 1, y = 0, which makes every term they enter vanish without a branch.
+    ring = RowRing()
+    for t in range(wp.static(BAND)):
+        ring[t, 0] = f64(1.0)
+    yring = RingVec()  # y_{j−b} of the forward substitution, same slots
+    fring = RingInt()  # fixed flags of those rows (fixed rows/columns are the identity)
+    jb = int(0)
+    while jb < n:
+        for ph in range(wp.static(BAND)):
+            j = jb + ph
+            if j < n:
+                r = s + j
+                fr = fixed[r]
+                sh = shift * damping[r]
+                # row j of L: L[j, j−a] = (A[j, j−a] − Σ_{b>a} (L[j, j−b] d_{j−b}) L[j−a, j−b]) / d_{j−a}
+                u = BandRow()  # u[b] = L[j, j−b] d_{j−b}
+                lrow = BandRow()  # lrow[b] = L[j, j−b]
+                for t in range(wp.static(BAND)):
+                    # a = BAND − t (farthest first); the row j − a sits in slot (ph − a) mod BAND
+                    acc = f64(0.0)
+                    if wp.static(BAND - t) <= j and fr == 0 and fring[wp.static((ph + t) % BAND)] == 0:
+                        acc = band[r, wp.static(BAND - t)]
+                    for c in range(wp.static(t)):
+                        acc = acc - u[wp.static(BAND - t + 1 + c)] * ring[wp.static((ph + t) % BAND), wp.static(1 + c)]
+                    u[wp.static(BAND - t)] = acc
+                    lja = acc / ring[wp.static((ph + t) % BAND), 0]
+                    lrow[wp.static(BAND - t)] = lja
+                    factor[r, wp.static(BAND - t)] = lja
+                aj = f64(1.0)
+                if fr == 0:
+                    aj = band[r, 0] + sh
+                dj = aj
+                for t in range(wp.static(BAND)):
+                    dj = dj - lrow[wp.static(t + 1)] * u[wp.static(t + 1)]
+                if not (dj > f64(1.0e-13) * wp.abs(aj)):
+                    neg = neg + 1
+                    if kneg < 0 or dj < dmin:
+                        kneg = j
+                        dmin = dj
+                    if not (dj < f64(0.0)):
+                        dj = f64(-1.0e-300)  # exactly singular: keep going, report it as non-positive
+                factor[r, 0] = dj
+                # forward substitution for this row: y_j = −g_j − Σ_b L[j, j−b] y_{j−b}; δ_j ← y_j / d_j
+                yj = f64(0.0)
+                if fr == 0:
+                    yj = -grad[r]
+                for t in range(wp.static(BAND)):
+                    yj = yj - lrow[wp.static(t + 1)] * yring[wp.static((ph + BAND - 1 - t) % BAND)]
+                delta[r] = yj / dj
+                # row j into its slot (that of row j − BAND, no longer needed)
+                ring[wp.static(ph), 0] = dj
+                for t in range(wp.static(BAND - 1)):
+                    ring[wp.static(ph), wp.static(t + 1)] = lrow[wp.static(t + 1)]
+                yring[wp.static(ph)] = yj
+                fring[wp.static(ph)] = fr
+        jb = jb + wp.static(BAND)
     negative_pivots[rod] = neg
     most_negative[rod] = kneg
 
@@ -145,15 +156,22 @@ def ldlt_solve_kernel(
             i = i - 1
     else:
         # forward solve L y = −g and z = D⁻¹y: done row by row in the factorisation above
-        # backward: Lᵀ δ = z
-        i = n - 1
-        while i >= 0:
-            acc = delta[s + i]
-            i1 = wp.min(n - 1, i + BAND)
-            for j in range(i + 1, i1 + 1):
-                acc = acc - factor[s + j, j - i] * delta[s + j]
-            delta[s + i] = acc
-            i = i - 1
+        # backward: Lᵀ δ = z, δ_i = z_i − Σ_k L[i+k, i] δ_{i+k}, the later δ in a ring (slot
+        # (n − 1 − i) mod BAND, unrolled like the factorisation; rows past the rod's last: δ = 0)
+        dring = RingVec()
+        mb = int(0)
+        while mb < n:
+            for ph in range(wp.static(BAND)):
+                mi = mb + ph
+                if mi < n:
+                    i = n - 1 - mi
+                    acc = delta[s + i]
+                    for k in range(wp.static(BAND)):
+                        if wp.static(k + 1) <= mi:
+                            acc = acc - factor[s + i + wp.static(k + 1), wp.static(k + 1)] * dring[wp.static((ph + BAND - 1 - k) % BAND)]
+                    delta[s + i] = acc
+                    dring[wp.static(ph)] = acc
+            mb = mb + wp.static(BAND)
     gd = f64(0.0)
     dd = f64(0.0)
     for j in range(n):
