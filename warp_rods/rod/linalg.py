@@ -32,47 +32,12 @@ MODE_PROBE = wp.constant(2)  # stationary: factor H itself to test stability
 
 
 @wp.func
-def shifted_entry(
-    band: wp.array2d(dtype=f64), fixed: wp.array(dtype=wp.int32), r: int, c: int, shift: f64
-):
-    """A[r, c] (r ≥ c, c ≥ r − BAND) of H + shift·diag with fixed rows/columns set to identity."""
-    if fixed[r] != 0 or fixed[c] != 0:
-        if r == c:
-            return f64(1.0)
-        return f64(0.0)
-    v = band[r, r - c]
-    if r == c:
-        v = v + shift
-    return v
-
-
-@wp.kernel
-def ldlt_solve_kernel(
-    band: wp.array2d(dtype=f64),
-    grad: wp.array(dtype=f64),
-    fixed: wp.array(dtype=wp.int32),
-    rod_dof_start: wp.array(dtype=wp.int32),
-    rod_segments: wp.array(dtype=wp.int32),
-    damping: wp.array(dtype=f64),
-    mode: wp.array(dtype=wp.int32),
-    mu: wp.array(dtype=f64),
-    # outputs
-    factor: wp.array2d(dtype=f64),
-    delta: wp.array(dtype=f64),
-    negative_pivots: wp.array(dtype=wp.int32),
-    most_negative: wp.array(dtype=wp.int32),
-    g_dot_delta: wp.array(dtype=f64),
-    delta_d_delta: wp.array(dtype=f64),
-):
-    rod = wp.tid()
-    m = mode[rod]
-    if m == MODE_IDLE:
-        return
-    s = rod_dof_start[rod]
-    n = 4 * rod_segments[rod] + 3
-    shift = f64(0.0)  # μ in a damped step (the metric D is per DOF), 0 in a probe
-    if m == MODE_STEP:
-        shift = mu[rod]
+def factor_forward(band: wp.array2d(dtype=f64), grad: wp.array(dtype=f64), fixed: wp.array(dtype=wp.int32),
+                   damping: wp.array(dtype=f64), factor: wp.array2d(dtype=f64), delta: wp.array(dtype=f64),
+                   s: int, n: int, shift: f64):
+    """Factor A = H + shift·D of the rod whose DOFs start at ``s`` (``n`` of them) into ``factor``
+    (factor[r, 0] = d_r, factor[r, b] = L[r, r − b]) and forward-solve L y = −g, δ = D⁻¹y into
+    ``delta``. Returns (non-positive pivots, index of the most negative one or −1)."""
     neg = int(0)
     kneg = int(-1)
     dmin = f64(0.0)
@@ -136,10 +101,16 @@ def ldlt_solve_kernel(
                 yring[wp.static(ph)] = yj
                 fring[wp.static(ph)] = fr
         jb = jb + wp.static(BAND)
-    negative_pivots[rod] = neg
-    most_negative[rod] = kneg
+    return neg, kneg
 
-    if m == MODE_PROBE and neg > 0:
+
+@wp.func
+def finish_solve(grad: wp.array(dtype=f64), fixed: wp.array(dtype=wp.int32), damping: wp.array(dtype=f64),
+                 factor: wp.array2d(dtype=f64), delta: wp.array(dtype=f64), s: int, n: int, escape: int,
+                 kneg: int):
+    """After :func:`factor_forward`: δ = L⁻ᵀ D⁻¹ L⁻¹(−g), or with ``escape`` the negative-curvature
+    direction L⁻ᵀ e_kneg; fixed DOFs zeroed. Returns (g·δ, δᵀDδ)."""
+    if escape != 0:
         # direction of negative curvature v = L^{-T} e_k
         for j in range(n):
             delta[s + j] = f64(0.0)
@@ -181,5 +152,94 @@ def ldlt_solve_kernel(
             dd = dd + damping[s + j] * dj * dj
         else:
             delta[s + j] = f64(0.0)
+    return gd, dd
+
+
+@wp.kernel
+def ldlt_solve_kernel(
+    band: wp.array2d(dtype=f64),
+    grad: wp.array(dtype=f64),
+    fixed: wp.array(dtype=wp.int32),
+    rod_dof_start: wp.array(dtype=wp.int32),
+    rod_segments: wp.array(dtype=wp.int32),
+    damping: wp.array(dtype=f64),
+    mode: wp.array(dtype=wp.int32),
+    mu: wp.array(dtype=f64),
+    # outputs
+    factor: wp.array2d(dtype=f64),
+    delta: wp.array(dtype=f64),
+    negative_pivots: wp.array(dtype=wp.int32),
+    most_negative: wp.array(dtype=wp.int32),
+    g_dot_delta: wp.array(dtype=f64),
+    delta_d_delta: wp.array(dtype=f64),
+):
+    rod = wp.tid()
+    m = mode[rod]
+    if m == MODE_IDLE:
+        return
+    s = rod_dof_start[rod]
+    n = 4 * rod_segments[rod] + 3
+    shift = f64(0.0)  # μ in a damped step (the metric D is per DOF), 0 in a probe
+    if m == MODE_STEP:
+        shift = mu[rod]
+    neg, kneg = factor_forward(band, grad, fixed, damping, factor, delta, s, n, shift)
+    negative_pivots[rod] = neg
+    most_negative[rod] = kneg
+    escape = int(0)
+    if m == MODE_PROBE and neg > 0:
+        escape = 1
+    gd, dd = finish_solve(grad, fixed, damping, factor, delta, s, n, escape, kneg)
+    g_dot_delta[rod] = gd
+    delta_d_delta[rod] = dd
+
+
+@wp.kernel
+def ldlt_step_kernel(
+    band: wp.array2d(dtype=f64),
+    grad: wp.array(dtype=f64),
+    fixed: wp.array(dtype=wp.int32),
+    rod_dof_start: wp.array(dtype=wp.int32),
+    rod_segments: wp.array(dtype=wp.int32),
+    damping: wp.array(dtype=f64),
+    mode: wp.array(dtype=wp.int32),
+    definite: wp.array(dtype=wp.int32),
+    mu_max: f64,
+    # outputs (μ and ν updated in place)
+    mu: wp.array(dtype=f64),
+    nu: wp.array(dtype=f64),
+    factor: wp.array2d(dtype=f64),
+    delta: wp.array(dtype=f64),
+    negative_pivots: wp.array(dtype=wp.int32),
+    most_negative: wp.array(dtype=wp.int32),
+    g_dot_delta: wp.array(dtype=f64),
+    delta_d_delta: wp.array(dtype=f64),
+):
+    """:func:`ldlt_solve_kernel` for the implicit solver's step, where a rod whose step must be a
+    minimiser of its model (``definite`` ≠ 0: an indefinite H + μD would be rejected) raises μ
+    until H + μD is positive definite, by the rule a rejected step follows (μ ← μν, ν ← 2ν, no
+    further than ``mu_max``), here instead of one whole iteration per rejection: the same
+    accepted step, without an evaluation and a line-search energy per rejected factorisation."""
+    rod = wp.tid()
+    m = mode[rod]
+    if m == MODE_IDLE:
+        return
+    s = rod_dof_start[rod]
+    n = 4 * rod_segments[rod] + 3
+    shift = f64(0.0)
+    if m == MODE_STEP:
+        shift = mu[rod]
+    neg, kneg = factor_forward(band, grad, fixed, damping, factor, delta, s, n, shift)
+    if m == MODE_STEP and definite[rod] != 0:
+        while neg > 0 and shift * nu[rod] <= mu_max:
+            shift = shift * nu[rod]
+            nu[rod] = nu[rod] * f64(2.0)
+            neg, kneg = factor_forward(band, grad, fixed, damping, factor, delta, s, n, shift)
+        mu[rod] = shift
+    negative_pivots[rod] = neg
+    most_negative[rod] = kneg
+    escape = int(0)
+    if m == MODE_PROBE and neg > 0:
+        escape = 1
+    gd, dd = finish_solve(grad, fixed, damping, factor, delta, s, n, escape, kneg)
     g_dot_delta[rod] = gd
     delta_d_delta[rod] = dd

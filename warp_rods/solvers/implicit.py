@@ -64,7 +64,7 @@ import warp as wp
 
 from .._types import BAND, f64
 from ..rod.kinematics import commit_kernel, fill_kernel, retract_kernel, retraction_mode_kernel
-from ..rod.linalg import ldlt_solve_kernel
+from ..rod.linalg import ldlt_step_kernel
 from ..terms.assembly import zero
 from ..validation import check_int_at_least, check_positive
 from .base import RelaxSolver, residual_kernel
@@ -152,7 +152,7 @@ class SolverImplicit(RelaxSolver):
         self.mu, self.nu, self.step_scale, self.scale = z(), z(), z(), z()
         self.g_dot_delta, self.delta_d_delta = z(), z()
         self.tolerance_rod = z()
-        self.mode, self.accepted = z(wp.int32), z(wp.int32)
+        self.mode, self.accepted, self.definite = z(wp.int32), z(wp.int32), z(wp.int32)
         self.negative_pivots, self.most_negative = z(wp.int32), z(wp.int32)
         self.rod_iterations, self.escapes = z(wp.int32), z(wp.int32)
         # 1: a probe's Newton correction taken but not confirmed (probe again); 2: it overshot
@@ -220,13 +220,15 @@ class SolverImplicit(RelaxSolver):
                   inputs=[a.grad, control.dof_fixed, self.dof_rod, m.dof_scale, self.active],
                   outputs=[self.residual], device=dev)
         wp.launch(choose_mode_kernel, dim=m.rod_count,
-                  inputs=[self.status, self.residual, self.tolerance_rod, a.energy, self.rod_iterations, f64(self._mu0())],
-                  outputs=[self.mode, self.mu, self.residual_reference, self.corrected, self.singular], device=dev)
-        wp.launch(ldlt_solve_kernel, dim=m.rod_count,
+                  inputs=[self.status, self.residual, self.tolerance_rod, a.energy, self.rod_iterations, f64(self._mu0()),
+                          self.residual_start, f64(self.indefinite_residual)],
+                  outputs=[self.mode, self.mu, self.residual_reference, self.corrected, self.singular, self.definite],
+                  device=dev)
+        wp.launch(ldlt_step_kernel, dim=m.rod_count,
                   inputs=[a.band, a.grad, control.dof_fixed, m.rod_dof_start, m.rod_segments, m.dof_damping,
-                          self.mode, self.mu],
-                  outputs=[self.factor, self.delta, self.negative_pivots, self.most_negative, self.g_dot_delta,
-                           self.delta_d_delta], device=dev)
+                          self.mode, self.definite, f64(self.mu_max)],
+                  outputs=[self.mu, self.nu, self.factor, self.delta, self.negative_pivots, self.most_negative,
+                           self.g_dot_delta, self.delta_d_delta], device=dev)
         wp.launch(escape_scale_kernel, dim=m.rod_count,
                   inputs=[self.mode, self.negative_pivots, self.delta, a.grad, m.rod_dof_start, m.rod_segments,
                           m.rod_length, self.step_scale], outputs=[self.scale], device=dev)

@@ -23,14 +23,18 @@ def choose_mode_kernel(
     energy: wp.array(dtype=f64),
     rod_iterations: wp.array(dtype=wp.int32),
     mu0: f64,
+    residual_start: wp.array(dtype=f64),
+    indefinite_residual: f64,
     # outputs
     mode: wp.array(dtype=wp.int32),
     mu: wp.array(dtype=f64),
     residual_reference: wp.array(dtype=f64),
     corrected: wp.array(dtype=wp.int32),
     singular: wp.array(dtype=wp.int32),
+    definite: wp.array(dtype=wp.int32),
 ):
     rod = wp.tid()
+    definite[rod] = 0
     if status[rod] != 0:
         mode[rod] = MODE_IDLE
         return
@@ -54,6 +58,14 @@ def choose_mode_kernel(
             corrected[rod] = 0
             singular[rod] = 0
         mode[rod] = MODE_STEP
+        # the step must come from a positive definite H + μD (accept_kernel rejects an indefinite
+        # one) unless the residual is far above the rod's initial one (a damaged state): then the
+        # factorisation raises μ itself (ldlt_step_kernel)
+        start = residual_start[rod]
+        if rod_iterations[rod] == 0:
+            start = residual[rod]
+        if not (residual[rod] > indefinite_residual * start):
+            definite[rod] = 1
 
 
 #: Smallest fraction of a damped Newton step that counts as a step (a term's step filter can
