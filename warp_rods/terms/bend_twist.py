@@ -31,13 +31,15 @@ from ..rod.topology import NODE_CLAMP, NODE_END
 from .assembly import add_band
 from ..rod.launch import launch
 from .base import Term
-from .bend_twist_hessian import bend_twist_hessian, bend_twist_hessian_fd
+from .bend_twist_hessian import bend_twist_hessian, bend_twist_hessian_at, bend_twist_hessian_fd  # noqa: F401
 from .bend_twist_stencil import (  # noqa: F401  (re-exported: the stencil's funcs lived here)
     bend_twist_energy,
     bend_twist_energy_density,
     bend_twist_gradient,
+    bend_twist_gradient_at,
     bend_twist_strain,
     gather_stencil,
+    stencil_geometry,
     stencil_map,
     to_intrinsic,
     to_stencil,
@@ -129,7 +131,9 @@ def bend_twist_eval_kernel(
     rest = rest_strain[n]
     inv_l = f64(1.0) / voronoi_length[n]
     u = to_intrinsic(q)
-    en, g8 = bend_twist_gradient(u, t0, a10, t1, a11, mref, stiff, rest, inv_l)
+    # the geometry (frames transported to u, directors, reference twist) once, for both
+    ea, eb, la, lb, m1a, m2a, m1b, m2b, mref_u = stencil_geometry(u, t0, a10, t1, a11, mref)
+    en, g8 = bend_twist_gradient_at(u, ea, eb, la, lb, m1a, m2a, m1b, m2b, mref_u, stiff, rest, inv_l)
     wp.atomic_add(energy, rod, en)
     wp.atomic_add(energy_abs, rod, en)
     base = node_dof[n] - 4
@@ -147,7 +151,8 @@ def bend_twist_eval_kernel(
     if hessian != 0:
         # H_u over the intrinsic variables (8 at an interior node, 4 at the clamp), pulled back to
         # the stencil's DOFs: H_q = Jᵀ H_u J (J constant: e = x_{i+1} − x_i)
-        add_stencil_hessian(bend_twist_hessian(u, t0, a10, t1, a11, mref, stiff, rest, inv_l, vmin), band, base, kmin)
+        h8 = bend_twist_hessian_at(u, ea, eb, la, lb, m1a, m2a, m1b, m2b, mref_u, stiff, rest, inv_l, vmin)
+        add_stencil_hessian(h8, band, base, kmin)
 
 
 @wp.kernel

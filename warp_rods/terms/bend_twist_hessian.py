@@ -52,6 +52,14 @@ def bend_twist_hessian(u: vec8, t0: vec3, a10: vec3, t1: vec3, a11: vec3, mref_o
     """Symmetrised Jacobian of the analytic gradient over u (8×8). ``vmin = 3`` (clamp): the
     clamp's e_a, θ_a are data: their rows and columns are zero."""
     ea, eb, la, lb, m1a, m2a, m1b, m2b, mref = stencil_geometry(u, t0, a10, t1, a11, mref_old)
+    return bend_twist_hessian_at(u, ea, eb, la, lb, m1a, m2a, m1b, m2b, mref, stiff, rest, inv_l, vmin)
+
+
+@wp.func
+def bend_twist_hessian_at(u: vec8, ea: vec3, eb: vec3, la: f64, lb: f64, m1a: vec3, m2a: vec3, m1b: vec3,
+                          m2b: vec3, mref: f64, stiff: vec3, rest: vec3, inv_l: f64, vmin: int):
+    """:func:`bend_twist_hessian` from the stencil's geometry (:func:`~.bend_twist_stencil.stencil_geometry`),
+    shared with the gradient in the eval kernel."""
     ta = ea / la
     tb = eb / lb
     n = wp.cross(ta, tb)
@@ -184,15 +192,21 @@ def bend_twist_hessian(u: vec8, t0: vec3, a10: vec3, t1: vec3, a11: vec3, mref_o
 
 @wp.func
 def symmetrize_stencil(jac: mat88, vmin: int):
-    """(J + Jᵀ)/2; at a clamp (vmin = 3) the rows and columns of e_a, θ_a are zero."""
+    """(J + Jᵀ)/2; at a clamp (vmin = 3) the rows and columns of e_a, θ_a are zero.
+
+    Unrolled with constant indices (the runtime double loop with a per-entry clamp test cost
+    about as much as a fifth of the Jacobian itself)."""
     out = mat88()
     for i in range(8):
-        for j in range(i + 1):
-            sym = f64(0.5) * (jac[i, j] + jac[j, i])
-            if vmin == 3 and (i < 3 or i == 6 or j < 3 or j == 6):
-                sym = f64(0.0)
-            out[i, j] = sym
-            out[j, i] = sym
+        for j in range(wp.static(i + 1)):
+            sym = f64(0.5) * (jac[wp.static(i), wp.static(j)] + jac[wp.static(j), wp.static(i)])
+            out[wp.static(i), wp.static(j)] = sym
+            out[wp.static(j), wp.static(i)] = sym
+    if vmin == 3:
+        for i in range(8):
+            for k in range(4):
+                out[wp.static(i), wp.static((0, 1, 2, 6)[k])] = f64(0.0)
+                out[wp.static((0, 1, 2, 6)[k]), wp.static(i)] = f64(0.0)
     return out
 
 

@@ -123,6 +123,14 @@ def bend_twist_gradient(u: vec8, t0: vec3, a10: vec3, t1: vec3, a11: vec3, mref_
                         stiff: vec3, rest: vec3, inv_l: f64):
     """Energy and its gradient with respect to the intrinsic variables [e_a, e_b, θ_a, θ_b]."""
     ea, eb, la, lb, m1a, m2a, m1b, m2b, mref = stencil_geometry(u, t0, a10, t1, a11, mref_old)
+    return bend_twist_gradient_at(u, ea, eb, la, lb, m1a, m2a, m1b, m2b, mref, stiff, rest, inv_l)
+
+
+@wp.func
+def bend_twist_gradient_at(u: vec8, ea: vec3, eb: vec3, la: f64, lb: f64, m1a: vec3, m2a: vec3, m1b: vec3,
+                           m2b: vec3, mref: f64, stiff: vec3, rest: vec3, inv_l: f64):
+    """:func:`bend_twist_gradient` from the stencil's geometry (:func:`stencil_geometry`), so that
+    the eval kernel computes it once for the gradient and the Hessian."""
     ta = ea / la
     tb = eb / lb
     n_ab = wp.cross(ta, tb)
