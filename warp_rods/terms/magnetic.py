@@ -40,6 +40,11 @@ def magnetic_energy_density(m: vec3, b: vec3, vol: f64):
 
 _KERNELS: dict = {}
 
+#: Without a field gradient the energy depends on (e, θ), e = x_b − x_a: DOF i of [x_a, θ, x_b]
+#: maps to column _E_VAR[i] of the (θ, x_b) Jacobian with sign _E_SIGN[i] (x_a enters as −e).
+_E_VAR = (4, 5, 6, 3, 4, 5, 6)
+_E_SIGN = (-1, -1, -1, 1, 1, 1, 1)
+
 
 @wp.func
 def _no_dgrad(params: wp.array2d(dtype=f64), rod: int, x: vec3, v: vec3):
@@ -94,6 +99,12 @@ def _kernels(field_type, with_gradient: bool, frozen: bool = False, fd_hessian: 
     def magnetic_gradient(q: vec7, t_old: vec3, a1_old: vec3, mag: vec3, vol: f64,
                           params: wp.array2d(dtype=f64), rod: int, b_fixed: vec3):
         l, t, m1, m2, perp, mvec, xm, b = edge_state(q, t_old, a1_old, mag, params, rod, b_fixed)
+        return magnetic_gradient_at(l, t, m1, m2, perp, mvec, xm, b, mag, vol, params, rod)
+
+    @wp.func(module="unique")
+    def magnetic_gradient_at(l: f64, t: vec3, m1: vec3, m2: vec3, perp: vec3, mvec: vec3, xm: vec3, b: vec3,
+                             mag: vec3, vol: f64, params: wp.array2d(dtype=f64), rod: int):
+        """:func:`magnetic_gradient` from the edge's state (:func:`edge_state`, shared with the Hessian)."""
         en = magnetic_energy_density(mvec, b, vol)
         tb = wp.dot(t, b)
         g_e = (mag[2] * (b - t * tb) - perp * tb) * (-vol / l)
@@ -117,6 +128,12 @@ def _kernels(field_type, with_gradient: bool, frozen: bool = False, fd_hessian: 
         gradient the energy depends on e and θ alone). Directors move by parallel transport from
         the current frame: δm = −t (m·δt) + (twist), δt = P δe/ℓ."""
         l, t, m1, m2, perp, mvec, xm, b = edge_state(q, t_old, a1_old, mag, params, rod, b_fixed)
+        return magnetic_hessian_at(l, t, m1, m2, perp, mvec, xm, b, mag, vol, params, rod, ncol)
+
+    @wp.func(module="unique")
+    def magnetic_hessian_at(l: f64, t: vec3, m1: vec3, m2: vec3, perp: vec3, mvec: vec3, xm: vec3, b: vec3,
+                            mag: vec3, vol: f64, params: wp.array2d(dtype=f64), rod: int, ncol: int):
+        """:func:`magnetic_hessian` from the edge's state (:func:`edge_state`)."""
         tb = wp.dot(t, b)
         gcap = mag[2] * (b - t * tb) - perp * tb
         gb = mat33()
@@ -203,7 +220,9 @@ def _kernels(field_type, with_gradient: bool, frozen: bool = False, fd_hessian: 
         b_fixed = vec3()
         if wp.static(frozen):
             b_fixed = b_edge[e]
-        en, g = magnetic_gradient(q, t_old, a1_old, mag, vol, params, rod, b_fixed)
+        # the edge's geometry, directors and B once, for the gradient and the Hessian
+        l, t, m1, m2, perp, mvec, xm, b = edge_state(q, t_old, a1_old, mag, params, rod, b_fixed)
+        en, g = magnetic_gradient_at(l, t, m1, m2, perp, mvec, xm, b, mag, vol, params, rod)
         wp.atomic_add(energy, rod, en)
         wp.atomic_add(energy_abs, rod, wp.abs(en))
         base = node_dof[edge_node[e]]
@@ -213,24 +232,20 @@ def _kernels(field_type, with_gradient: bool, frozen: bool = False, fd_hessian: 
             h = mat77()
             lx = rest_length[e]
             if wp.static(analytic and with_gradient):
-                h = magnetic_hessian(q, t_old, a1_old, mag, vol, params, rod, b_fixed, 7)
+                h = magnetic_hessian_at(l, t, m1, m2, perp, mvec, xm, b, mag, vol, params, rod, 7)
             elif wp.static(analytic):
                 # no field gradient: the energy depends on e = x_b − x_a and θ only. Columns θ and x_b
-                # (= e) of the closed-form Jacobian, then H_q = Jᵀ H_e J (x_a enters as −e)
-                j7 = magnetic_hessian(q, t_old, a1_old, mag, vol, params, rod, b_fixed, 4)
+                # (= e) of the closed-form Jacobian, then H_q = Jᵀ H_e J (x_a enters as −e), symmetrised
+                # and added with constant indices and signs (entry (i, j) is ±j7[ui, uj])
+                j7 = magnetic_hessian_at(l, t, m1, m2, perp, mvec, xm, b, mag, vol, params, rod, 4)
                 for i in range(7):
-                    ui = i
-                    ci = f64(1.0)
-                    if i < 3:
-                        ui = i + 4
-                        ci = f64(-1.0)
-                    for j in range(7):
-                        uj = j
-                        cj = f64(1.0)
-                        if j < 3:
-                            uj = j + 4
-                            cj = f64(-1.0)
-                        h[i, j] = ci * cj * j7[ui, uj]
+                    for j in range(wp.static(i + 1)):
+                        sym = f64(0.5) * (j7[wp.static(_E_VAR[i]), wp.static(_E_VAR[j])]
+                                          + j7[wp.static(_E_VAR[j]), wp.static(_E_VAR[i])])
+                        if wp.static(_E_SIGN[i] * _E_SIGN[j] < 0):
+                            sym = -sym
+                        add_band(band, base + wp.static(i), base + wp.static(j), sym)
+                return
             else:
                 # central differences of the gradient over all 7 DOFs (the reference; and the force
                 # part of fields without dgrad_B)
@@ -247,8 +262,9 @@ def _kernels(field_type, with_gradient: bool, frozen: bool = False, fd_hessian: 
                     for i in range(7):
                         h[i, k] = (gp[i] - gm[i]) / (f64(2.0) * step)
             for i in range(7):
-                for j in range(i + 1):
-                    add_band(band, base + i, base + j, f64(0.5) * (h[i, j] + h[j, i]))
+                for j in range(wp.static(i + 1)):
+                    add_band(band, base + wp.static(i), base + wp.static(j),
+                             f64(0.5) * (h[wp.static(i), wp.static(j)] + h[wp.static(j), wp.static(i)]))
 
     @wp.kernel(module="unique", enable_backward=False)
     def energy_kernel(
@@ -376,6 +392,11 @@ class MagneticTerm(Term):
 
 
 _SAMPLE_KERNELS: dict = {}
+
+#: Without a field gradient the energy depends on (e, θ), e = x_b − x_a: DOF i of [x_a, θ, x_b]
+#: maps to column _E_VAR[i] of the (θ, x_b) Jacobian with sign _E_SIGN[i] (x_a enters as −e).
+_E_VAR = (4, 5, 6, 3, 4, 5, 6)
+_E_SIGN = (-1, -1, -1, 1, 1, 1, 1)
 
 
 def _sample_kernel(field_type):
