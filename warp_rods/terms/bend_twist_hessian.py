@@ -78,11 +78,17 @@ def bend_twist_hessian_at(u: vec8, ea: vec3, eb: vec3, la: f64, lb: f64, m1a: ve
     ga = wp.cross(tb, vv) * w - tb * (h * uv)
     gb = wp.cross(vv, ta) * w - ta * (h * uv)
     opc = f64(1.0) + c
-    kbt = n * (f64(2.0) / opc)
+    # reciprocals once: the columns below multiply by them (a division per vector component
+    # and column, ~100 per stencil, was a large part of the kernel)
+    inv_la = f64(1.0) / la
+    inv_lb = f64(1.0) / lb
+    two_opc = f64(2.0) / opc
+    two_opc2 = two_opc / opc
+    kbt = n * two_opc
     pga = ga - ta * wp.dot(ta, ga)
     pgb = gb - tb * wp.dot(tb, gb)
-    g_ea = (pga + kbt * (f64(0.5) * ct)) / la
-    g_eb = (pgb + kbt * (f64(0.5) * ct)) / lb
+    g_ea = (pga + kbt * (f64(0.5) * ct)) * inv_la
+    g_eb = (pgb + kbt * (f64(0.5) * ct)) * inv_lb
     jac = mat88()
     # One column per intrinsic variable, each specialised (wp.static) to what its direction moves:
     # an e_a direction moves t_a only (β = 0, no twist), an e_b direction t_b only, a twist no
@@ -100,15 +106,14 @@ def bend_twist_hessian_at(u: vec8, ea: vec3, eb: vec3, la: f64, lb: f64, m1a: ve
             dg_thb = f64(0.0)
             if wp.static(col < 6):
                 # an edge direction: δt = α on edge a (col < 3) or β on edge b
-                unit = vec3()
-                unit[wp.static(col % 3)] = f64(1.0)
                 t_e = ta
-                l_e = la
+                inv_le = inv_la
                 if wp.static(col >= 3):
                     t_e = tb
-                    l_e = lb
-                sig = t_e[wp.static(col % 3)] / l_e
-                al = unit / l_e - t_e * sig  # the moving tangent's rate (α or β)
+                    inv_le = inv_lb
+                sig = t_e[wp.static(col % 3)] * inv_le
+                al = t_e * (-sig)  # the moving tangent's rate (α or β): (unit − t t_k)/ℓ
+                al[wp.static(col % 3)] = al[wp.static(col % 3)] + inv_le
                 dn = vec3()
                 dc = f64(0.0)
                 dv1 = vec3()
@@ -146,10 +151,10 @@ def bend_twist_hessian_at(u: vec8, ea: vec3, eb: vec3, la: f64, lb: f64, m1a: ve
                     dpga = dpga - al * wp.dot(ta, ga) - ta * wp.dot(al, ga)
                 else:
                     dpgb = dpgb - al * wp.dot(tb, gb) - tb * wp.dot(al, gb)
-                dkbt = dn * (f64(2.0) / opc) - n * (f64(2.0) * dc / (opc * opc))
+                dkbt = dn * two_opc - n * (dc * two_opc2)
                 dside = kbt * (f64(0.5) * dct) + dkbt * (f64(0.5) * ct)
-                dg_ea = (dpga + dside) / la
-                dg_eb = (dpgb + dside) / lb
+                dg_ea = (dpga + dside) * inv_la
+                dg_eb = (dpgb + dside) * inv_lb
                 if wp.static(col < 3):
                     dg_ea = dg_ea - g_ea * sig
                 else:
@@ -174,8 +179,8 @@ def bend_twist_hessian_at(u: vec8, ea: vec3, eb: vec3, la: f64, lb: f64, m1a: ve
                 dga = wp.cross(tb, dvv) * w - tb * (h * duv)
                 dgb = wp.cross(dvv, ta) * w - ta * (h * duv)
                 dside = kbt * (f64(0.5) * dct)
-                dg_ea = (dga - ta * wp.dot(ta, dga) + dside) / la
-                dg_eb = (dgb - tb * wp.dot(tb, dgb) + dside) / lb
+                dg_ea = (dga - ta * wp.dot(ta, dga) + dside) * inv_la
+                dg_eb = (dgb - tb * wp.dot(tb, dgb) + dside) * inv_lb
                 dg_tha = f64(0.5) * (dc1 * kbm2a - dc2 * kbm1a) - dct
                 dg_thb = f64(0.5) * (dc1 * kbm2b - dc2 * kbm1b) + dct
                 if wp.static(col == 6):
