@@ -17,8 +17,13 @@ grow with N (with D ∝ 1/h it did: 11 iterations at N = 100, 38 at N = 800). Wh
 is more than 100× the rod's initial one (a large step kinked the free end: residual spikes of
 1e4 E·I/L²), a step of an indefinite H + μD is accepted on the same gain-ratio test when the model
 predicts a decrease: rejecting those steps only escalated μ by orders of magnitude, which took a
-dozen steps to undo. Otherwise an indefinite H + μD rejects the step, so that the stability
-probe, not a damped step, picks the branch at a saddle. A warm start (initial residual far below
+dozen steps to undo. Otherwise an indefinite H + μD is never stepped with, so that the stability
+probe, not a damped step, picks the branch at a saddle: the factorisation kernel itself raises μ
+by the rule of a rejected step (μ ← μν, ν ← 2ν) until H + μD is positive definite
+(``ldlt_step_kernel``). Near a saddle (a near-antiparallel field above the buckling load: two
+negative eigenvalues of the straight rod) Nielsen's ÷10 after each accepted step puts μ below the
+definiteness threshold again, and each rejection there cost a whole iteration (evaluation, trial,
+line-search energy): 11 of 28 iterations at φ = 179.755°, Λ = 17.7 (now 17). A warm start (initial residual far below
 the largest this solver has started the rod from, e.g. a small field change after a solve)
 starts from a proportionally smaller μ (≥ μ0/100). One metric and one μ0 for every solve,
 contact included (no per-solve switch). A term that limits the step (the contact term's collision
