@@ -143,6 +143,8 @@ class RelaxSolver:
         self.use_graph = use_graph
         self._graph_cache = None
         self._aux_graphs = {}
+        self._on_cpu = wp.get_device(dev).is_cpu
+        self._views = {}
         self._terms_for = None
         #: graphs recorded so far (a relax whose control changed only in its data replays, not records)
         self.graph_captures = 0
@@ -263,8 +265,6 @@ class RelaxSolver:
             bar = tqdm(total=m.rod_count, desc=self.progress_label, unit="rod", leave=False)
         done = 0
         since_check = 0
-        status_view = None
-        on_cpu = wp.get_device(m.device).is_cpu
         while done < max_it:
             if graph is not None:
                 wp.capture_launch(graph)
@@ -275,10 +275,7 @@ class RelaxSolver:
             if since_check >= every or done >= max_it:
                 since_check = 0
                 wp.synchronize_device(m.device)
-                # on CPU .numpy() is a view of the array: take it once (a fresh view costs ~5 µs)
-                if status_view is None or not on_cpu:
-                    status_view = self.status.numpy()
-                running = int(np.count_nonzero(status_view == RUNNING))
+                running = int(np.count_nonzero(self.host(self.status) == RUNNING))
                 if bar is not None:
                     bar.n = m.rod_count - running
                     bar.refresh()
@@ -335,6 +332,16 @@ class RelaxSolver:
         """Energy, gradient and residual of every rod at ``state`` (for the report)."""
         launch(_fill_int_kernel, dim=self.active.shape[0], inputs=[self.active, 1], device=self.model.device)
         self.evaluate_residual(state, control)
+
+    def host(self, arr: wp.array) -> np.ndarray:
+        """``arr.numpy()``; on CPU that is a view of the array's memory, taken once per array (a
+        fresh view costs ~3 µs, and a relax reads ~10): copy what you keep."""
+        if not self._on_cpu:
+            return arr.numpy()
+        hit = self._views.get(id(arr))
+        if hit is None or hit[0] is not arr:  # the array itself is kept: its id stays its own
+            hit = self._views[id(arr)] = (arr, arr.numpy())
+        return hit[1]
 
     # -- graph capture ------------------------------------------------------------------------
     def capture(self, state, control) -> None:
@@ -407,16 +414,16 @@ class RelaxSolver:
     def _result(self, state, control, elapsed: float, iterations: np.ndarray, escapes: np.ndarray) -> RelaxResult:
         """Report at the returned state (its residual and energy, for every rod, were evaluated by
         :meth:`_evaluate_final` at the end of :meth:`relax`)."""
-        status = self.status.numpy().copy()
+        status = self.host(self.status)
         codes = np.where(status == RUNNING, self.running_codes(), status)
         # safety net: never call a rod converged whose final residual is far above its tolerance
-        res = self.residual.numpy()
+        res = self.host(self.residual)
         codes = np.where((codes == CONVERGED) & ~(res <= 10.0 * self.tolerance_effective), NOT_CONVERGED, codes)
         return RelaxResult(
             status_codes=codes,
             iterations=iterations,
-            residual=self.residual.numpy().copy(),
-            energy=self.assembly.energy.numpy().copy(),
+            residual=res.copy(),
+            energy=self.host(self.assembly.energy).copy(),
             tolerance=self.tolerance_effective.copy(),
             escapes=escapes,
             solve_time_s=elapsed,

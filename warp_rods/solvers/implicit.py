@@ -283,11 +283,11 @@ class SolverImplicit(RelaxSolver):
 
     def running_codes(self):
         """A rod stopped within the residual tolerance but not the decrement one is SINGULAR."""
-        sing = (self.singular.numpy() != 0) & (self.residual.numpy() <= self.tolerance_effective)
+        sing = (self.host(self.singular) != 0) & (self.host(self.residual) <= self.tolerance_effective)
         return np.where(sing, SINGULAR, NOT_CONVERGED).astype(np.int32)
 
     def iteration_counts(self):
-        return self.rod_iterations.numpy().copy(), self.escapes.numpy().copy()
+        return self.host(self.rod_iterations).copy(), self.host(self.escapes).copy()
 
 
 __all__ = ["SolverImplicit", "CONVERGED", "NOT_CONVERGED", "DIVERGED", "FAILED"]
