@@ -98,95 +98,100 @@ def bend_twist_hessian_at(u: vec8, ea: vec3, eb: vec3, la: f64, lb: f64, m1a: ve
     kbm1b = wp.dot(kb, m1b)
     kbm2b = wp.dot(kb, m2b)
     huv = h * uv
-    for col in range(8):
-        if col >= vmin and not (vmin == 3 and col == 6):
-            dg_ea = vec3()
-            dg_eb = vec3()
-            dg_tha = f64(0.0)
-            dg_thb = f64(0.0)
-            if wp.static(col < 6):
-                # an edge direction: δt = α on edge a (col < 3) or β on edge b
-                t_e = ta
-                inv_le = inv_la
-                if wp.static(col >= 3):
-                    t_e = tb
-                    inv_le = inv_lb
-                sig = t_e[wp.static(col % 3)] * inv_le
-                al = t_e * (-sig)  # the moving tangent's rate (α or β): (unit − t t_k)/ℓ
-                al[wp.static(col % 3)] = al[wp.static(col % 3)] + inv_le
-                dn = vec3()
-                dc = f64(0.0)
-                dv1 = vec3()
-                dv2 = vec3()
-                if wp.static(col < 3):
-                    dn = wp.cross(al, tb)
-                    dc = wp.dot(al, tb)
-                    dv1 = ta * (f64(-0.5) * wp.dot(m1a, al))
-                    dv2 = ta * (f64(-0.5) * wp.dot(m2a, al))
-                else:
-                    dn = wp.cross(ta, al)
-                    dc = wp.dot(ta, al)
-                    dv1 = tb * (f64(-0.5) * wp.dot(m1b, al))
-                    dv2 = tb * (f64(-0.5) * wp.dot(m2b, al))
-                dw = -h * dc
-                dh = -k * dc
-                dkb = n * dw + dn * w
-                # κb·δv = 0 (δv along the moving tangent, κb ⊥ it)
-                dc1 = stiff[0] * wp.dot(dkb, v1) * inv_l
-                dc2 = stiff[1] * wp.dot(dkb, v2) * inv_l
-                dct = stiff[2] * f64(0.5) * wp.dot(kbt, al) * inv_l
-                dvv = v1 * dc1 + dv1 * c1 + v2 * dc2 + dv2 * c2
-                # n·δv = 0 likewise
-                duv = wp.dot(dn, vv) + wp.dot(n, v1 * dc1 + v2 * dc2)
-                dhuv = dh * uv + h * duv
-                dga = wp.cross(tb, dvv) * w + wp.cross(tb, vv) * dw - tb * dhuv
-                dgb = wp.cross(dvv, ta) * w + wp.cross(vv, ta) * dw - ta * dhuv
-                if wp.static(col < 3):
-                    dgb = dgb + wp.cross(vv, al) * w - al * huv
-                else:
-                    dga = dga + wp.cross(al, vv) * w - al * huv
-                dpga = dga - ta * wp.dot(ta, dga)
-                dpgb = dgb - tb * wp.dot(tb, dgb)
-                if wp.static(col < 3):
-                    dpga = dpga - al * wp.dot(ta, ga) - ta * wp.dot(al, ga)
-                else:
-                    dpgb = dpgb - al * wp.dot(tb, gb) - tb * wp.dot(al, gb)
-                dkbt = dn * two_opc - n * (dc * two_opc2)
-                dside = kbt * (f64(0.5) * dct) + dkbt * (f64(0.5) * ct)
-                dg_ea = (dpga + dside) * inv_la
-                dg_eb = (dpgb + dside) * inv_lb
-                if wp.static(col < 3):
-                    dg_ea = dg_ea - g_ea * sig
-                else:
-                    dg_eb = dg_eb - g_eb * sig
-                # κb·δm = 0: only δκb and δc_k enter the twist rows
-                dg_tha = f64(0.5) * (dc1 * kbm2a + c1 * wp.dot(dkb, m2a) - dc2 * kbm1a - c2 * wp.dot(dkb, m1a)) - dct
-                dg_thb = f64(0.5) * (dc1 * kbm2b + c1 * wp.dot(dkb, m2b) - dc2 * kbm1b - c2 * wp.dot(dkb, m1b)) + dct
+    # Edge columns by directions in each edge's tangent plane: the column of a Cartesian δe_k is
+    # linear in (α, σ) = ((δe − t (t·δe))/ℓ, t·δe/ℓ), and δe_k = t_k t + m1_k m1 + m2_k m2. Along t
+    # (α = 0) only the length changes (the column is −g_e/ℓ in the edge's own rows); along m1, m2
+    # (σ = 0) the full forward-mode column. Two full columns per edge instead of three.
+    dirs = mat88()  # columns 0…3: along m1a/ℓa, m2a/ℓa (edge a), m1b/ℓb, m2b/ℓb (edge b)
+    for dcol in range(4):
+        al = m1a * inv_la  # the moving tangent's rate (α or β)
+        if wp.static(dcol == 1):
+            al = m2a * inv_la
+        elif wp.static(dcol == 2):
+            al = m1b * inv_lb
+        elif wp.static(dcol == 3):
+            al = m2b * inv_lb
+        dn = vec3()
+        dc = f64(0.0)
+        dv1 = vec3()
+        dv2 = vec3()
+        if wp.static(dcol < 2):
+            dn = wp.cross(al, tb)
+            dc = wp.dot(al, tb)
+            dv1 = ta * (f64(-0.5) * wp.dot(m1a, al))
+            dv2 = ta * (f64(-0.5) * wp.dot(m2a, al))
+        else:
+            dn = wp.cross(ta, al)
+            dc = wp.dot(ta, al)
+            dv1 = tb * (f64(-0.5) * wp.dot(m1b, al))
+            dv2 = tb * (f64(-0.5) * wp.dot(m2b, al))
+        dw = -h * dc
+        dh = -k * dc
+        dkb = n * dw + dn * w
+        # κb·δv = 0 (δv along the moving tangent, κb ⊥ it)
+        dc1 = stiff[0] * wp.dot(dkb, v1) * inv_l
+        dc2 = stiff[1] * wp.dot(dkb, v2) * inv_l
+        dct = stiff[2] * f64(0.5) * wp.dot(kbt, al) * inv_l
+        dvv = v1 * dc1 + dv1 * c1 + v2 * dc2 + dv2 * c2
+        # n·δv = 0 likewise
+        duv = wp.dot(dn, vv) + wp.dot(n, v1 * dc1 + v2 * dc2)
+        dhuv = dh * uv + h * duv
+        dga = wp.cross(tb, dvv) * w + wp.cross(tb, vv) * dw - tb * dhuv
+        dgb = wp.cross(dvv, ta) * w + wp.cross(vv, ta) * dw - ta * dhuv
+        if wp.static(dcol < 2):
+            dgb = dgb + wp.cross(vv, al) * w - al * huv
+        else:
+            dga = dga + wp.cross(al, vv) * w - al * huv
+        dpga = dga - ta * wp.dot(ta, dga)
+        dpgb = dgb - tb * wp.dot(tb, dgb)
+        if wp.static(dcol < 2):
+            dpga = dpga - al * wp.dot(ta, ga) - ta * wp.dot(al, ga)
+        else:
+            dpgb = dpgb - al * wp.dot(tb, gb) - tb * wp.dot(al, gb)
+        dkbt = dn * two_opc - n * (dc * two_opc2)
+        dside = kbt * (f64(0.5) * dct) + dkbt * (f64(0.5) * ct)
+        dg_ea = (dpga + dside) * inv_la
+        dg_eb = (dpgb + dside) * inv_lb
+        for r in range(3):
+            dirs[r, dcol] = dg_ea[r]
+            dirs[3 + r, dcol] = dg_eb[r]
+        # κb·δm = 0: only δκb and δc_k enter the twist rows
+        dirs[6, dcol] = f64(0.5) * (dc1 * kbm2a + c1 * wp.dot(dkb, m2a) - dc2 * kbm1a - c2 * wp.dot(dkb, m1a)) - dct
+        dirs[7, dcol] = f64(0.5) * (dc1 * kbm2b + c1 * wp.dot(dkb, m2b) - dc2 * kbm1b - c2 * wp.dot(dkb, m1b)) + dct
+    # the Cartesian columns (at a clamp those of e_a are zeroed with their rows by symmetrize_stencil)
+    for kk in range(3):
+        for r in range(8):
+            jac[r, kk] = dirs[r, 0] * m1a[kk] + dirs[r, 1] * m2a[kk]
+            jac[r, 3 + kk] = dirs[r, 2] * m1b[kk] + dirs[r, 3] * m2b[kk]
+        for r in range(3):
+            jac[r, kk] = jac[r, kk] - g_ea[r] * (ta[kk] * inv_la)
+            jac[3 + r, 3 + kk] = jac[3 + r, 3 + kk] - g_eb[r] * (tb[kk] * inv_lb)
+    for col in range(6, 8):
+        if not (vmin == 3 and col == 6):
+            # a twist direction: no tangent moves (δn = δc = δκb = 0); δm1 = m2, δm2 = −m1 on its edge
+            sgn = f64(-1.0)
+            dv1 = m2a * f64(0.5)
+            dv2 = m1a * f64(-0.5)
+            if wp.static(col == 7):
+                sgn = f64(1.0)
+                dv1 = m2b * f64(0.5)
+                dv2 = m1b * f64(-0.5)
+            dc1 = stiff[0] * wp.dot(kb, dv1) * inv_l
+            dc2 = stiff[1] * wp.dot(kb, dv2) * inv_l
+            dct = stiff[2] * sgn * inv_l
+            dvv = v1 * dc1 + dv1 * c1 + v2 * dc2 + dv2 * c2
+            duv = wp.dot(n, dvv)
+            dga = wp.cross(tb, dvv) * w - tb * (h * duv)
+            dgb = wp.cross(dvv, ta) * w - ta * (h * duv)
+            dside = kbt * (f64(0.5) * dct)
+            dg_ea = (dga - ta * wp.dot(ta, dga) + dside) * inv_la
+            dg_eb = (dgb - tb * wp.dot(tb, dgb) + dside) * inv_lb
+            dg_tha = f64(0.5) * (dc1 * kbm2a - dc2 * kbm1a) - dct
+            dg_thb = f64(0.5) * (dc1 * kbm2b - dc2 * kbm1b) + dct
+            if wp.static(col == 6):
+                dg_tha = dg_tha - f64(0.5) * (c1 * kbm1a + c2 * kbm2a)  # κb·δm on edge a
             else:
-                # a twist direction: no tangent moves (δn = δc = δκb = 0); δm1 = m2, δm2 = −m1 on its edge
-                sgn = f64(-1.0)
-                dv1 = m2a * f64(0.5)
-                dv2 = m1a * f64(-0.5)
-                if wp.static(col == 7):
-                    sgn = f64(1.0)
-                    dv1 = m2b * f64(0.5)
-                    dv2 = m1b * f64(-0.5)
-                dc1 = stiff[0] * wp.dot(kb, dv1) * inv_l
-                dc2 = stiff[1] * wp.dot(kb, dv2) * inv_l
-                dct = stiff[2] * sgn * inv_l
-                dvv = v1 * dc1 + dv1 * c1 + v2 * dc2 + dv2 * c2
-                duv = wp.dot(n, dvv)
-                dga = wp.cross(tb, dvv) * w - tb * (h * duv)
-                dgb = wp.cross(dvv, ta) * w - ta * (h * duv)
-                dside = kbt * (f64(0.5) * dct)
-                dg_ea = (dga - ta * wp.dot(ta, dga) + dside) * inv_la
-                dg_eb = (dgb - tb * wp.dot(tb, dgb) + dside) * inv_lb
-                dg_tha = f64(0.5) * (dc1 * kbm2a - dc2 * kbm1a) - dct
-                dg_thb = f64(0.5) * (dc1 * kbm2b - dc2 * kbm1b) + dct
-                if wp.static(col == 6):
-                    dg_tha = dg_tha - f64(0.5) * (c1 * kbm1a + c2 * kbm2a)  # κb·δm on edge a
-                else:
-                    dg_thb = dg_thb - f64(0.5) * (c1 * kbm1b + c2 * kbm2b)
+                dg_thb = dg_thb - f64(0.5) * (c1 * kbm1b + c2 * kbm2b)
             for r in range(3):
                 jac[r, col] = dg_ea[r]
                 jac[3 + r, col] = dg_eb[r]
