@@ -67,8 +67,11 @@ def factor_forward(band: wp.array2d(dtype=f64), grad: wp.array(dtype=f64), fixed
                     acc = f64(0.0)
                     if wp.static(BAND - t) <= j and fr == 0 and fring[wp.static((ph + t) % BAND)] == 0:
                         acc = band[r, wp.static(BAND - t)]
+                    # the sum from the farthest column in, so that only its last term waits for
+                    # u[a + 1], computed just before (nearest first made every entry's whole sum one
+                    # dependency chain after the previous entry: ~45 dependent multiply-adds a row)
                     for c in range(wp.static(t)):
-                        acc = acc - u[wp.static(BAND - t + 1 + c)] * ring[wp.static((ph + t) % BAND), wp.static(1 + c)]
+                        acc = acc - u[wp.static(BAND - c)] * ring[wp.static((ph + t) % BAND), wp.static(t - c)]
                     u[wp.static(BAND - t)] = acc
                     lja = acc / ring[wp.static((ph + t) % BAND), 0]
                     lrow[wp.static(BAND - t)] = lja
@@ -77,8 +80,8 @@ def factor_forward(band: wp.array2d(dtype=f64), grad: wp.array(dtype=f64), fixed
                 if fr == 0:
                     aj = band[r, 0] + sh
                 dj = aj
-                for t in range(wp.static(BAND)):
-                    dj = dj - lrow[wp.static(t + 1)] * u[wp.static(t + 1)]
+                for t in range(wp.static(BAND)):  # farthest first, as above
+                    dj = dj - lrow[wp.static(BAND - t)] * u[wp.static(BAND - t)]
                 if not (dj > f64(1.0e-13) * wp.abs(aj)):
                     neg = neg + 1
                     if kneg < 0 or dj < dmin:
@@ -91,8 +94,8 @@ def factor_forward(band: wp.array2d(dtype=f64), grad: wp.array(dtype=f64), fixed
                 yj = f64(0.0)
                 if fr == 0:
                     yj = -grad[r]
-                for t in range(wp.static(BAND)):
-                    yj = yj - lrow[wp.static(t + 1)] * yring[wp.static((ph + BAND - 1 - t) % BAND)]
+                for t in range(wp.static(BAND)):  # y_{j−b}, b = BAND … 1 (slot (ph − b) mod BAND)
+                    yj = yj - lrow[wp.static(BAND - t)] * yring[wp.static((ph + t) % BAND)]
                 delta[r] = yj / dj
                 # row j into its slot (that of row j − BAND, no longer needed)
                 ring[wp.static(ph), 0] = dj
@@ -137,9 +140,9 @@ def finish_solve(grad: wp.array(dtype=f64), fixed: wp.array(dtype=wp.int32), dam
                 if mi < n:
                     i = n - 1 - mi
                     acc = delta[s + i]
-                    for k in range(wp.static(BAND)):
-                        if wp.static(k + 1) <= mi:
-                            acc = acc - factor[s + i + wp.static(k + 1), wp.static(k + 1)] * dring[wp.static((ph + BAND - 1 - k) % BAND)]
+                    for k in range(wp.static(BAND)):  # δ_{i+b}, b = BAND … 1: the latest last
+                        if wp.static(BAND - k) <= mi:
+                            acc = acc - factor[s + i + wp.static(BAND - k), wp.static(BAND - k)] * dring[wp.static((ph + k) % BAND)]
                     delta[s + i] = acc
                     dring[wp.static(ph)] = acc
             mb = mb + wp.static(BAND)
