@@ -18,6 +18,7 @@ import warp as wp
 
 from .._types import f64, vec3
 from ..rod.kinematics import apply_base_kernel
+from ..rod.model import State, _assign_state_kernel
 from ..terms import Assembly, default_terms
 from ..terms.assembly import zero
 from ..validation import check_int_at_least, check_positive
@@ -145,6 +146,7 @@ class RelaxSolver:
         self._aux_graphs = {}
         self._on_cpu = wp.get_device(dev).is_cpu
         self._views = {}
+        self._copies = {}
         self._terms_for = None
         #: graphs recorded so far (a relax whose control changed only in its data replays, not records)
         self.graph_captures = 0
@@ -245,11 +247,11 @@ class RelaxSolver:
         every = per if check_every is None else max(per, check_int_at_least("check_every", check_every, 1))
         t0 = time.perf_counter()
         work = self._work
-        work.assign(state)
+        self._copy_state(work, state)
         captures = self.graph_captures
         graph = self._graph(control)  # recorded (after an uncaptured warm-up) before the resets below
         if self.graph_captures != captures or graph is None:
-            work.assign(state)  # the warm-up step moved the working state
+            self._copy_state(work, state)  # the warm-up step moved the working state
         for term in self._terms(control):
             hook = getattr(term, "begin_increment", None)  # Term subclasses have it; duck-typed terms may not
             if hook is not None:
@@ -287,7 +289,7 @@ class RelaxSolver:
         wp.synchronize_device(m.device)
         if bar is not None:
             bar.close()
-        state.assign(work)
+        self._copy_state(state, work)
         elapsed = time.perf_counter() - t0
         iterations, escapes = self.iteration_counts()
         return self._result(state, control, elapsed, iterations, escapes)
@@ -332,6 +334,26 @@ class RelaxSolver:
         """Energy, gradient and residual of every rod at ``state`` (for the report)."""
         launch(_fill_int_kernel, dim=self.active.shape[0], inputs=[self.active, 1], device=self.model.device)
         self.evaluate_residual(state, control)
+
+    def _copy_state(self, dst, src) -> None:
+        """``dst.assign(src)`` by a recorded launch kept per (dst, src) pair: a relax copies between
+        the caller's state and the working state twice, and building the launch's key over its 20
+        arrays was most of each copy's ~10 µs. The record is reused only while both states still
+        hold the arrays it was recorded with."""
+        if not isinstance(dst, State) or not isinstance(src, State):
+            dst.assign(src)
+            return
+        arrays = tuple(getattr(src, f) for f in State._FIELDS) + tuple(getattr(dst, f) for f in State._FIELDS)
+        key = (id(dst), id(src))
+        hit = self._copies.get(key)
+        if hit is None or len(hit[1]) != len(arrays) or not all(a is b for a, b in zip(hit[1], arrays)):
+            if len(self._copies) > 8:
+                self._copies.clear()
+            n = len(State._FIELDS)
+            cmd = wp.launch(_assign_state_kernel, dim=max(dst.x.shape[0], dst.theta.shape[0], dst.base_d1.shape[0]),
+                            inputs=list(arrays[:n]), outputs=list(arrays[n:]), device=dst.x.device, record_cmd=True)
+            hit = self._copies[key] = (cmd, arrays)  # the arrays kept alive: their ids stay theirs
+        hit[0].launch()
 
     def host(self, arr: wp.array) -> np.ndarray:
         """``arr.numpy()``; on CPU that is a view of the array's memory, taken once per array (a

@@ -227,8 +227,8 @@ class SolverImplicit(RelaxSolver):
         wp.launch(choose_mode_kernel, dim=m.rod_count,
                   inputs=[self.status, self.residual, self.tolerance_rod, a.energy, self.rod_iterations, f64(self._mu0()),
                           self.residual_start, f64(self.indefinite_residual)],
-                  outputs=[self.mode, self.mu, self.residual_reference, self.corrected, self.singular, self.definite],
-                  device=dev)
+                  outputs=[self.mode, self.mu, self.residual_reference, self.corrected, self.singular, self.definite,
+                           self.energy_trial, self.energy_trial_abs], device=dev)
         wp.launch(ldlt_step_kernel, dim=m.rod_count,
                   inputs=[a.band, a.grad, control.dof_fixed, m.rod_dof_start, m.rod_segments, m.dof_damping,
                           self.mode, self.definite, f64(self.mu_max)],
@@ -253,8 +253,6 @@ class SolverImplicit(RelaxSolver):
             # contact term's energy() checks this trial's own path once more (a crossing: infinite
             # energy, the step is rejected)
             self._retract(state, tr, control)
-        zero(self.energy_trial)
-        zero(self.energy_trial_abs)
         for term in terms:
             term.energy(m, tr, control, self.energy_trial, self.energy_trial_abs, self.active)
         wp.launch(accept_kernel, dim=m.rod_count,

@@ -32,9 +32,14 @@ def choose_mode_kernel(
     corrected: wp.array(dtype=wp.int32),
     singular: wp.array(dtype=wp.int32),
     definite: wp.array(dtype=wp.int32),
+    energy_trial: wp.array(dtype=f64),
+    energy_trial_abs: wp.array(dtype=f64),
 ):
     rod = wp.tid()
     definite[rod] = 0
+    # the trial's energy sums start here (two launches fewer per iteration)
+    energy_trial[rod] = f64(0.0)
+    energy_trial_abs[rod] = f64(0.0)
     if status[rod] != 0:
         mode[rod] = MODE_IDLE
         return
