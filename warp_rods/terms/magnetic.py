@@ -173,6 +173,55 @@ def _kernels(field_type, with_gradient: bool, frozen: bool = False, fd_hessian: 
         return jac
 
     @wp.func(module="unique")
+    def magnetic_hessian_e_at(l: f64, t: vec3, m1: vec3, m2: vec3, perp: vec3, mvec: vec3, xm: vec3, b: vec3,
+                              mag: vec3, vol: f64, params: wp.array2d(dtype=f64), rod: int):
+        """Without a field gradient: the columns θ and x_b (= e) of :func:`magnetic_hessian_at`, the
+        e columns combined from directions in the edge's tangent plane (δe along m1, m2: α = m/ℓ,
+        σ = 0) and along t (α = 0, σ = 1/ℓ: only the length scaling of the gradient), since a
+        column is linear in (α, σ) and δe_k = m1_k m1 + m2_k m2 + t_k t (one division per edge)."""
+        inv_l = f64(1.0) / l
+        sc = -vol * inv_l
+        tb = wp.dot(t, b)
+        gcap = mag[2] * (b - t * tb) - perp * tb
+        jac = mat77()
+        # θ: δm1 = m2, δm2 = −m1, no tangent motion
+        dperp = m2 * mag[0] - m1 * mag[1]
+        dg_e = dperp * (-tb * sc)
+        for k in range(3):
+            jac[k, 3] = -dg_e[k]
+            jac[4 + k, 3] = dg_e[k]
+        jac[3, 3] = -vol * (mag[0] * wp.dot(-m1, b) - mag[1] * wp.dot(m2, b))
+        # e along m1 and m2
+        g_1 = vec3()
+        g_2 = vec3()
+        th_1 = f64(0.0)
+        th_2 = f64(0.0)
+        for d in range(2):
+            al = m1 * inv_l
+            if wp.static(d == 1):
+                al = m2 * inv_l
+            dm1 = t * (-wp.dot(m1, al))
+            dm2 = t * (-wp.dot(m2, al))
+            dp = dm1 * mag[0] + dm2 * mag[1]
+            dtb = wp.dot(al, b)
+            dgcap = (al * (-tb) - t * dtb) * mag[2] - dp * tb - perp * dtb
+            dth_d = -vol * (mag[0] * wp.dot(dm2, b) - mag[1] * wp.dot(dm1, b))
+            if wp.static(d == 0):
+                g_1 = dgcap * sc
+                th_1 = dth_d
+            else:
+                g_2 = dgcap * sc
+                th_2 = dth_d
+        g_t = gcap * (-inv_l * sc)  # e along t
+        for kk in range(3):
+            dge = g_1 * m1[kk] + g_2 * m2[kk] + g_t * t[kk]
+            for k in range(3):
+                jac[k, 4 + kk] = -dge[k]
+                jac[4 + k, 4 + kk] = dge[k]
+            jac[3, 4 + kk] = th_1 * m1[kk] + th_2 * m2[kk]
+        return jac
+
+    @wp.func(module="unique")
     def magnetic_energy(q: vec7, t_old: vec3, a1_old: vec3, mag: vec3, vol: f64,
                         params: wp.array2d(dtype=f64), rod: int, b_fixed: vec3):
         l, t, m1, m2, perp, mvec, xm, b = edge_state(q, t_old, a1_old, mag, params, rod, b_fixed)
@@ -237,7 +286,7 @@ def _kernels(field_type, with_gradient: bool, frozen: bool = False, fd_hessian: 
                 # no field gradient: the energy depends on e = x_b − x_a and θ only. Columns θ and x_b
                 # (= e) of the closed-form Jacobian, then H_q = Jᵀ H_e J (x_a enters as −e), symmetrised
                 # and added with constant indices and signs (entry (i, j) is ±j7[ui, uj])
-                j7 = magnetic_hessian_at(l, t, m1, m2, perp, mvec, xm, b, mag, vol, params, rod, 4)
+                j7 = magnetic_hessian_e_at(l, t, m1, m2, perp, mvec, xm, b, mag, vol, params, rod)
                 for i in range(7):
                     for j in range(wp.static(i + 1)):
                         sym = f64(0.5) * (j7[wp.static(_E_VAR[i]), wp.static(_E_VAR[j])]
