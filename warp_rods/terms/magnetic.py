@@ -10,9 +10,9 @@ as a couple on the edge's two nodes and on its twist, and, where ∇B ≠ 0, the
 * ∂U/∂x̄ = −(∇B)ᵀ m                                            (force part, only if the field has a gradient)
 
 Kernels are generated per field type: a uniform field never evaluates ∇B. The Hessian is the
-symmetrised closed-form Jacobian of this gradient (``magnetic_hessian``: forward mode over the 7
+symmetrised closed-form Jacobian of this gradient (``magnetic_hessian_at``: forward mode over the 7
 DOFs [x_a, θ, x_b], or, without a field gradient, over the 4 variables (e, θ) the energy then
-depends on), with the body force's derivative from the field's ``dgrad_B`` (the exact second
+depends on: :mod:`.magnetic_hessian`), with the body force's derivative from the field's ``dgrad_B`` (the exact second
 derivative of B: dipole). Fields without ``dgrad_B`` (the gridded magnet, sums) keep the
 symmetrised central difference of the gradient for the force part.
 """
@@ -24,6 +24,7 @@ import warp as wp
 from .._types import f64, mat33, mat77, vec3, vec7
 from ..rod.frames import material_d1, material_d2, orthonormalize, parallel_transport
 from .assembly import add_band
+from .magnetic_hessian import magnetic_hessian_e
 from .base import Term
 from ..rod.launch import launch
 
@@ -121,19 +122,12 @@ def _kernels(field_type, with_gradient: bool, frozen: bool = False, fd_hessian: 
         return en, g
 
     @wp.func(module="unique")
-    def magnetic_hessian(q: vec7, t_old: vec3, a1_old: vec3, mag: vec3, vol: f64,
-                         params: wp.array2d(dtype=f64), rod: int, b_fixed: vec3, ncol: int):
-        """Jacobian of :func:`magnetic_gradient` in closed form (forward mode): column k is the
-        derivative along DOF k of [x_a, θ, x_b] (with ``ncol`` = 4 only θ and x_b: without a field
-        gradient the energy depends on e and θ alone). Directors move by parallel transport from
-        the current frame: δm = −t (m·δt) + (twist), δt = P δe/ℓ."""
-        l, t, m1, m2, perp, mvec, xm, b = edge_state(q, t_old, a1_old, mag, params, rod, b_fixed)
-        return magnetic_hessian_at(l, t, m1, m2, perp, mvec, xm, b, mag, vol, params, rod, ncol)
-
-    @wp.func(module="unique")
     def magnetic_hessian_at(l: f64, t: vec3, m1: vec3, m2: vec3, perp: vec3, mvec: vec3, xm: vec3, b: vec3,
                             mag: vec3, vol: f64, params: wp.array2d(dtype=f64), rod: int, ncol: int):
-        """:func:`magnetic_hessian` from the edge's state (:func:`edge_state`)."""
+        """Jacobian of :func:`magnetic_gradient` in closed form (forward mode) from the edge's state
+        (:func:`edge_state`): column k is the derivative along DOF k of [x_a, θ, x_b] (the last
+        ``ncol``). Directors move by parallel transport from the current frame: δm = −t (m·δt) +
+        (twist), δt = P δe/ℓ. Without a field gradient: :func:`.magnetic_hessian.magnetic_hessian_e`."""
         tb = wp.dot(t, b)
         gcap = mag[2] * (b - t * tb) - perp * tb
         gb = mat33()
@@ -170,55 +164,6 @@ def _kernels(field_type, with_gradient: bool, frozen: bool = False, fd_hessian: 
                     jac[k, col] = -dg_e[k] + df_half[k]
                     jac[4 + k, col] = dg_e[k] + df_half[k]
                 jac[3, col] = dg_th
-        return jac
-
-    @wp.func(module="unique")
-    def magnetic_hessian_e_at(l: f64, t: vec3, m1: vec3, m2: vec3, perp: vec3, mvec: vec3, xm: vec3, b: vec3,
-                              mag: vec3, vol: f64, params: wp.array2d(dtype=f64), rod: int):
-        """Without a field gradient: the columns θ and x_b (= e) of :func:`magnetic_hessian_at`, the
-        e columns combined from directions in the edge's tangent plane (δe along m1, m2: α = m/ℓ,
-        σ = 0) and along t (α = 0, σ = 1/ℓ: only the length scaling of the gradient), since a
-        column is linear in (α, σ) and δe_k = m1_k m1 + m2_k m2 + t_k t (one division per edge)."""
-        inv_l = f64(1.0) / l
-        sc = -vol * inv_l
-        tb = wp.dot(t, b)
-        gcap = mag[2] * (b - t * tb) - perp * tb
-        jac = mat77()
-        # θ: δm1 = m2, δm2 = −m1, no tangent motion
-        dperp = m2 * mag[0] - m1 * mag[1]
-        dg_e = dperp * (-tb * sc)
-        for k in range(3):
-            jac[k, 3] = -dg_e[k]
-            jac[4 + k, 3] = dg_e[k]
-        jac[3, 3] = -vol * (mag[0] * wp.dot(-m1, b) - mag[1] * wp.dot(m2, b))
-        # e along m1 and m2
-        g_1 = vec3()
-        g_2 = vec3()
-        th_1 = f64(0.0)
-        th_2 = f64(0.0)
-        for d in range(2):
-            al = m1 * inv_l
-            if wp.static(d == 1):
-                al = m2 * inv_l
-            dm1 = t * (-wp.dot(m1, al))
-            dm2 = t * (-wp.dot(m2, al))
-            dp = dm1 * mag[0] + dm2 * mag[1]
-            dtb = wp.dot(al, b)
-            dgcap = (al * (-tb) - t * dtb) * mag[2] - dp * tb - perp * dtb
-            dth_d = -vol * (mag[0] * wp.dot(dm2, b) - mag[1] * wp.dot(dm1, b))
-            if wp.static(d == 0):
-                g_1 = dgcap * sc
-                th_1 = dth_d
-            else:
-                g_2 = dgcap * sc
-                th_2 = dth_d
-        g_t = gcap * (-inv_l * sc)  # e along t
-        for kk in range(3):
-            dge = g_1 * m1[kk] + g_2 * m2[kk] + g_t * t[kk]
-            for k in range(3):
-                jac[k, 4 + kk] = -dge[k]
-                jac[4 + k, 4 + kk] = dge[k]
-            jac[3, 4 + kk] = th_1 * m1[kk] + th_2 * m2[kk]
         return jac
 
     @wp.func(module="unique")
@@ -286,7 +231,7 @@ def _kernels(field_type, with_gradient: bool, frozen: bool = False, fd_hessian: 
                 # no field gradient: the energy depends on e = x_b − x_a and θ only. Columns θ and x_b
                 # (= e) of the closed-form Jacobian, then H_q = Jᵀ H_e J (x_a enters as −e), symmetrised
                 # and added with constant indices and signs (entry (i, j) is ±j7[ui, uj])
-                j7 = magnetic_hessian_e_at(l, t, m1, m2, perp, mvec, xm, b, mag, vol, params, rod)
+                j7 = magnetic_hessian_e(l, t, m1, m2, perp, b, mag, vol)
                 for i in range(7):
                     for j in range(wp.static(i + 1)):
                         sym = f64(0.5) * (j7[wp.static(_E_VAR[i]), wp.static(_E_VAR[j])]
@@ -441,11 +386,6 @@ class MagneticTerm(Term):
 
 
 _SAMPLE_KERNELS: dict = {}
-
-#: Without a field gradient the energy depends on (e, θ), e = x_b − x_a: DOF i of [x_a, θ, x_b]
-#: maps to column _E_VAR[i] of the (θ, x_b) Jacobian with sign _E_SIGN[i] (x_a enters as −e).
-_E_VAR = (4, 5, 6, 3, 4, 5, 6)
-_E_SIGN = (-1, -1, -1, 1, 1, 1, 1)
 
 
 def _sample_kernel(field_type):
