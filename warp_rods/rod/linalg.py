@@ -18,9 +18,12 @@ from .._types import BAND, f64
 
 wp.set_module_options({"enable_backward": False})
 
-#: The factorisation's window of previous rows of L (rows 1…BAND back; row 0 unused).
-RowWindow = wp.types.matrix(shape=(BAND + 1, BAND + 1), dtype=wp.float64)
+#: The factorisation's ring of the previous BAND rows: ring[slot, 0] = d of the row in ``slot``,
+#: ring[slot, p] = L[row, row − p] (p = 1 … BAND − 1: row j needs L[j − a, j − b] for 1 ≤ a < b ≤ BAND).
+RowRing = wp.types.matrix(shape=(BAND, BAND), dtype=wp.float64)
 BandRow = wp.types.vector(length=BAND + 1, dtype=wp.float64)
+RingVec = wp.types.vector(length=BAND, dtype=wp.float64)
+RingInt = wp.types.vector(length=BAND, dtype=wp.int32)
 
 #: Modes of one rod in one iteration of the implicit solver.
 MODE_IDLE = wp.constant(0)  # rod not active
@@ -29,18 +32,130 @@ MODE_PROBE = wp.constant(2)  # stationary: factor H itself to test stability
 
 
 @wp.func
-def shifted_entry(
-    band: wp.array2d(dtype=f64), fixed: wp.array(dtype=wp.int32), r: int, c: int, shift: f64
-):
-    """A[r, c] (r ≥ c, c ≥ r − BAND) of H + shift·diag with fixed rows/columns set to identity."""
-    if fixed[r] != 0 or fixed[c] != 0:
-        if r == c:
-            return f64(1.0)
-        return f64(0.0)
-    v = band[r, r - c]
-    if r == c:
-        v = v + shift
-    return v
+def factor_forward(band: wp.array2d(dtype=f64), grad: wp.array(dtype=f64), fixed: wp.array(dtype=wp.int32),
+                   damping: wp.array(dtype=f64), factor: wp.array2d(dtype=f64), delta: wp.array(dtype=f64),
+                   s: int, n: int, shift: f64):
+    """Factor A = H + shift·D of the rod whose DOFs start at ``s`` (``n`` of them) into ``factor``
+    (factor[r, 0] = d_r, factor[r, b] = L[r, r − b]) and forward-solve L y = −g, δ = D⁻¹y into
+    ``delta``. Returns (non-positive pivots, index of the most negative one or −1)."""
+    neg = int(0)
+    kneg = int(-1)
+    dmin = f64(0.0)
+    # The previous BAND rows of L live in a ring indexed by row mod BAND; the row loop is unrolled
+    # by BAND (static phase ph = j mod BAND), so every ring slot and band column below is a constant
+    # (registers/stack slots, no copies: the window that shifted by one row per row moved ~110
+    # values a row, most of the kernel). Rows before the rod's first are phantoms with L = 0,
+    # d = 1, y = 0, which makes every term they enter vanish without a branch.
+    ring = RowRing()
+    for t in range(wp.static(BAND)):
+        ring[t, 0] = f64(1.0)
+    yring = RingVec()  # y_{j−b} of the forward substitution, same slots
+    fring = RingInt()  # fixed flags of those rows (fixed rows/columns are the identity)
+    jb = int(0)
+    while jb < n:
+        for ph in range(wp.static(BAND)):
+            j = jb + ph
+            if j < n:
+                r = s + j
+                fr = fixed[r]
+                sh = shift * damping[r]
+                # row j of L: L[j, j−a] = (A[j, j−a] − Σ_{b>a} (L[j, j−b] d_{j−b}) L[j−a, j−b]) / d_{j−a}
+                u = BandRow()  # u[b] = L[j, j−b] d_{j−b}
+                lrow = BandRow()  # lrow[b] = L[j, j−b]
+                for t in range(wp.static(BAND)):
+                    # a = BAND − t (farthest first); the row j − a sits in slot (ph − a) mod BAND
+                    acc = f64(0.0)
+                    if wp.static(BAND - t) <= j and fr == 0 and fring[wp.static((ph + t) % BAND)] == 0:
+                        acc = band[r, wp.static(BAND - t)]
+                    # the sum from the farthest column in, so that only its last term waits for
+                    # u[a + 1], computed just before (nearest first made every entry's whole sum one
+                    # dependency chain after the previous entry: ~45 dependent multiply-adds a row)
+                    for c in range(wp.static(t)):
+                        acc = acc - u[wp.static(BAND - c)] * ring[wp.static((ph + t) % BAND), wp.static(t - c)]
+                    u[wp.static(BAND - t)] = acc
+                    lja = acc / ring[wp.static((ph + t) % BAND), 0]
+                    lrow[wp.static(BAND - t)] = lja
+                    factor[r, wp.static(BAND - t)] = lja
+                aj = f64(1.0)
+                if fr == 0:
+                    aj = band[r, 0] + sh
+                dj = aj
+                for t in range(wp.static(BAND)):  # farthest first, as above
+                    dj = dj - lrow[wp.static(BAND - t)] * u[wp.static(BAND - t)]
+                if not (dj > f64(1.0e-13) * wp.abs(aj)):
+                    neg = neg + 1
+                    if kneg < 0 or dj < dmin:
+                        kneg = j
+                        dmin = dj
+                    if not (dj < f64(0.0)):
+                        dj = f64(-1.0e-300)  # exactly singular: keep going, report it as non-positive
+                factor[r, 0] = dj
+                # forward substitution for this row: y_j = −g_j − Σ_b L[j, j−b] y_{j−b}; δ_j ← y_j / d_j
+                yj = f64(0.0)
+                if fr == 0:
+                    yj = -grad[r]
+                for t in range(wp.static(BAND)):  # y_{j−b}, b = BAND … 1 (slot (ph − b) mod BAND)
+                    yj = yj - lrow[wp.static(BAND - t)] * yring[wp.static((ph + t) % BAND)]
+                delta[r] = yj / dj
+                # row j into its slot (that of row j − BAND, no longer needed)
+                ring[wp.static(ph), 0] = dj
+                for t in range(wp.static(BAND - 1)):
+                    ring[wp.static(ph), wp.static(t + 1)] = lrow[wp.static(t + 1)]
+                yring[wp.static(ph)] = yj
+                fring[wp.static(ph)] = fr
+        jb = jb + wp.static(BAND)
+    return neg, kneg
+
+
+@wp.func
+def finish_solve(grad: wp.array(dtype=f64), fixed: wp.array(dtype=wp.int32), damping: wp.array(dtype=f64),
+                 factor: wp.array2d(dtype=f64), delta: wp.array(dtype=f64), s: int, n: int, escape: int,
+                 kneg: int):
+    """After :func:`factor_forward`: δ = L⁻ᵀ D⁻¹ L⁻¹(−g), or with ``escape`` the negative-curvature
+    direction L⁻ᵀ e_kneg; fixed DOFs zeroed. Returns (g·δ, δᵀDδ)."""
+    if escape != 0:
+        # direction of negative curvature v = L^{-T} e_k
+        for j in range(n):
+            delta[s + j] = f64(0.0)
+        delta[s + kneg] = f64(1.0)
+        i = kneg - 1
+        while i >= 0:
+            acc = f64(0.0)
+            i1 = wp.min(kneg, i + BAND)
+            for j in range(i + 1, i1 + 1):
+                acc = acc - factor[s + j, j - i] * delta[s + j]
+            if fixed[s + i] != 0:
+                acc = f64(0.0)
+            delta[s + i] = acc
+            i = i - 1
+    else:
+        # forward solve L y = −g and z = D⁻¹y: done row by row in the factorisation above
+        # backward: Lᵀ δ = z, δ_i = z_i − Σ_k L[i+k, i] δ_{i+k}, the later δ in a ring (slot
+        # (n − 1 − i) mod BAND, unrolled like the factorisation; rows past the rod's last: δ = 0)
+        dring = RingVec()
+        mb = int(0)
+        while mb < n:
+            for ph in range(wp.static(BAND)):
+                mi = mb + ph
+                if mi < n:
+                    i = n - 1 - mi
+                    acc = delta[s + i]
+                    for k in range(wp.static(BAND)):  # δ_{i+b}, b = BAND … 1: the latest last
+                        if wp.static(BAND - k) <= mi:
+                            acc = acc - factor[s + i + wp.static(BAND - k), wp.static(BAND - k)] * dring[wp.static((ph + k) % BAND)]
+                    delta[s + i] = acc
+                    dring[wp.static(ph)] = acc
+            mb = mb + wp.static(BAND)
+    gd = f64(0.0)
+    dd = f64(0.0)
+    for j in range(n):
+        if fixed[s + j] == 0:
+            dj = delta[s + j]
+            gd = gd + grad[s + j] * dj
+            dd = dd + damping[s + j] * dj * dj
+        else:
+            delta[s + j] = f64(0.0)
+    return gd, dd
 
 
 @wp.kernel
@@ -70,98 +185,64 @@ def ldlt_solve_kernel(
     shift = f64(0.0)  # μ in a damped step (the metric D is per DOF), 0 in a probe
     if m == MODE_STEP:
         shift = mu[rod]
-    neg = int(0)
-    kneg = int(-1)
-    dmin = f64(0.0)
-    # The previous BAND rows of L live in a local window that shifts by one row per row:
-    # win[m, p] = L[j−m, j−m−p] (p ≥ 1), win[m, 0] = d_{j−m}. Every index below is a constant of
-    # the unrolled loops (BAND is fixed), so the inner products run on registers/stack slots
-    # instead of three 2D array loads each; the factor array is written once per entry (solves).
-    win = RowWindow()
-    ywin = BandRow()  # ywin[b] = y_{j−b} of the forward substitution
-    for j in range(n):
-        r = s + j
-        sh = shift * damping[r]
-        # row j of L: L[j, j−a] = (A[j, j−a] − Σ_{b>a} (L[j, j−b] d_{j−b}) L[j−a, j−b]) / d_{j−a}
-        u = BandRow()  # u[b] = L[j, j−b] d_{j−b}
-        lrow = BandRow()  # lrow[b] = L[j, j−b]
-        for t in range(wp.static(BAND)):
-            if wp.static(BAND - t) <= j:
-                acc = shifted_entry(band, fixed, r, r - wp.static(BAND - t), sh)
-                for c in range(wp.static(t)):
-                    if wp.static(BAND - t + 1 + c) <= j:
-                        acc = acc - u[wp.static(BAND - t + 1 + c)] * win[wp.static(BAND - t), wp.static(1 + c)]
-                u[wp.static(BAND - t)] = acc
-                lja = acc / win[wp.static(BAND - t), 0]
-                lrow[wp.static(BAND - t)] = lja
-                factor[r, wp.static(BAND - t)] = lja
-        aj = shifted_entry(band, fixed, r, r, sh)
-        dj = aj
-        for t in range(wp.static(BAND)):
-            if wp.static(t + 1) <= j:
-                dj = dj - lrow[wp.static(t + 1)] * u[wp.static(t + 1)]
-        if not (dj > f64(1.0e-13) * wp.abs(aj)):
-            neg = neg + 1
-            if kneg < 0 or dj < dmin:
-                kneg = j
-                dmin = dj
-            if not (dj < f64(0.0)):
-                dj = f64(-1.0e-300)  # exactly singular: keep going, report it as non-positive
-        factor[r, 0] = dj
-        # forward substitution for this row: y_j = −g_j − Σ_b L[j, j−b] y_{j−b}; δ_j ← y_j / d_j
-        yj = f64(0.0)
-        if fixed[r] == 0:
-            yj = -grad[r]
-        for t in range(wp.static(BAND)):
-            if wp.static(t + 1) <= j:
-                yj = yj - lrow[wp.static(t + 1)] * ywin[wp.static(t + 1)]
-        delta[r] = yj / dj
-        for t in range(wp.static(BAND - 1)):
-            ywin[wp.static(BAND - t)] = ywin[wp.static(BAND - t - 1)]
-        ywin[1] = yj
-        for t in range(wp.static(BAND - 1)):
-            for p in range(wp.static(BAND + 1)):
-                win[wp.static(BAND - t), wp.static(p)] = win[wp.static(BAND - t - 1), wp.static(p)]
-        win[1, 0] = dj
-        for t in range(wp.static(BAND)):
-            win[1, wp.static(t + 1)] = lrow[wp.static(t + 1)]
+    neg, kneg = factor_forward(band, grad, fixed, damping, factor, delta, s, n, shift)
     negative_pivots[rod] = neg
     most_negative[rod] = kneg
-
+    escape = int(0)
     if m == MODE_PROBE and neg > 0:
-        # direction of negative curvature v = L^{-T} e_k
-        for j in range(n):
-            delta[s + j] = f64(0.0)
-        delta[s + kneg] = f64(1.0)
-        i = kneg - 1
-        while i >= 0:
-            acc = f64(0.0)
-            i1 = wp.min(kneg, i + BAND)
-            for j in range(i + 1, i1 + 1):
-                acc = acc - factor[s + j, j - i] * delta[s + j]
-            if fixed[s + i] != 0:
-                acc = f64(0.0)
-            delta[s + i] = acc
-            i = i - 1
-    else:
-        # forward solve L y = −g and z = D⁻¹y: done row by row in the factorisation above
-        # backward: Lᵀ δ = z
-        i = n - 1
-        while i >= 0:
-            acc = delta[s + i]
-            i1 = wp.min(n - 1, i + BAND)
-            for j in range(i + 1, i1 + 1):
-                acc = acc - factor[s + j, j - i] * delta[s + j]
-            delta[s + i] = acc
-            i = i - 1
-    gd = f64(0.0)
-    dd = f64(0.0)
-    for j in range(n):
-        if fixed[s + j] == 0:
-            dj = delta[s + j]
-            gd = gd + grad[s + j] * dj
-            dd = dd + damping[s + j] * dj * dj
-        else:
-            delta[s + j] = f64(0.0)
+        escape = 1
+    gd, dd = finish_solve(grad, fixed, damping, factor, delta, s, n, escape, kneg)
+    g_dot_delta[rod] = gd
+    delta_d_delta[rod] = dd
+
+
+@wp.kernel
+def ldlt_step_kernel(
+    band: wp.array2d(dtype=f64),
+    grad: wp.array(dtype=f64),
+    fixed: wp.array(dtype=wp.int32),
+    rod_dof_start: wp.array(dtype=wp.int32),
+    rod_segments: wp.array(dtype=wp.int32),
+    damping: wp.array(dtype=f64),
+    mode: wp.array(dtype=wp.int32),
+    definite: wp.array(dtype=wp.int32),
+    mu_max: f64,
+    # outputs (μ and ν updated in place)
+    mu: wp.array(dtype=f64),
+    nu: wp.array(dtype=f64),
+    factor: wp.array2d(dtype=f64),
+    delta: wp.array(dtype=f64),
+    negative_pivots: wp.array(dtype=wp.int32),
+    most_negative: wp.array(dtype=wp.int32),
+    g_dot_delta: wp.array(dtype=f64),
+    delta_d_delta: wp.array(dtype=f64),
+):
+    """:func:`ldlt_solve_kernel` for the implicit solver's step, where a rod whose step must be a
+    minimiser of its model (``definite`` ≠ 0: an indefinite H + μD would be rejected) raises μ
+    until H + μD is positive definite, by the rule a rejected step follows (μ ← μν, ν ← 2ν, no
+    further than ``mu_max``), here instead of one whole iteration per rejection: the same
+    accepted step, without an evaluation and a line-search energy per rejected factorisation."""
+    rod = wp.tid()
+    m = mode[rod]
+    if m == MODE_IDLE:
+        return
+    s = rod_dof_start[rod]
+    n = 4 * rod_segments[rod] + 3
+    shift = f64(0.0)
+    if m == MODE_STEP:
+        shift = mu[rod]
+    neg, kneg = factor_forward(band, grad, fixed, damping, factor, delta, s, n, shift)
+    if m == MODE_STEP and definite[rod] != 0:
+        while neg > 0 and shift * nu[rod] <= mu_max:
+            shift = shift * nu[rod]
+            nu[rod] = nu[rod] * f64(2.0)
+            neg, kneg = factor_forward(band, grad, fixed, damping, factor, delta, s, n, shift)
+        mu[rod] = shift
+    negative_pivots[rod] = neg
+    most_negative[rod] = kneg
+    escape = int(0)
+    if m == MODE_PROBE and neg > 0:
+        escape = 1
+    gd, dd = finish_solve(grad, fixed, damping, factor, delta, s, n, escape, kneg)
     g_dot_delta[rod] = gd
     delta_d_delta[rod] = dd

@@ -18,6 +18,7 @@ import warp as wp
 
 from .._types import f64, vec3
 from ..rod.kinematics import apply_base_kernel
+from ..rod.model import State, _assign_state_kernel
 from ..terms import Assembly, default_terms
 from ..terms.assembly import zero
 from ..validation import check_int_at_least, check_positive
@@ -93,6 +94,11 @@ def residual_kernel(
     wp.atomic_max(residual, rod, r)
 
 
+@wp.kernel
+def _fill_int_kernel(a: wp.array(dtype=wp.int32), value: int):
+    a[wp.tid()] = value
+
+
 class RelaxSolver:
     """Base of the relaxation solvers: one relaxation loop (:meth:`relax`) over the step a
     subclass implements.
@@ -137,6 +143,10 @@ class RelaxSolver:
         self._tolerance_in = wp.array(self.tolerance_effective, dtype=f64, device=dev)
         self.use_graph = use_graph
         self._graph_cache = None
+        self._aux_graphs = {}
+        self._on_cpu = wp.get_device(dev).is_cpu
+        self._views = {}
+        self._copies = {}
         self._terms_for = None
         #: graphs recorded so far (a relax whose control changed only in its data replays, not records)
         self.graph_captures = 0
@@ -237,16 +247,17 @@ class RelaxSolver:
         every = per if check_every is None else max(per, check_int_at_least("check_every", check_every, 1))
         t0 = time.perf_counter()
         work = self._work
-        work.assign(state)
+        self._copy_state(work, state)
         captures = self.graph_captures
         graph = self._graph(control)  # recorded (after an uncaptured warm-up) before the resets below
         if self.graph_captures != captures or graph is None:
-            work.assign(state)  # the warm-up step moved the working state
+            self._copy_state(work, state)  # the warm-up step moved the working state
         for term in self._terms(control):
             hook = getattr(term, "begin_increment", None)  # Term subclasses have it; duck-typed terms may not
             if hook is not None:
                 hook(m, work, control)
-        self.prepare(work, control)
+        self._run_captured("prepare", graph, control, lambda: self.prepare(work, control),
+                           self.prepare_capturable(control))
         for term in self._terms(control):
             term.begin_relax(m, work, control)
         bar = None
@@ -256,8 +267,6 @@ class RelaxSolver:
             bar = tqdm(total=m.rod_count, desc=self.progress_label, unit="rod", leave=False)
         done = 0
         since_check = 0
-        status_view = None
-        on_cpu = wp.get_device(m.device).is_cpu
         while done < max_it:
             if graph is not None:
                 wp.capture_launch(graph)
@@ -268,22 +277,93 @@ class RelaxSolver:
             if since_check >= every or done >= max_it:
                 since_check = 0
                 wp.synchronize_device(m.device)
-                # on CPU .numpy() is a view of the array: take it once (a fresh view costs ~5 µs)
-                if status_view is None or not on_cpu:
-                    status_view = self.status.numpy()
-                running = int(np.count_nonzero(status_view == RUNNING))
+                running = int(np.count_nonzero(self.host(self.status) == RUNNING))
                 if bar is not None:
                     bar.n = m.rod_count - running
                     bar.refresh()
                 if running == 0:
                     break
+        # the report's residual at the returned state, evaluated on the working state (the same
+        # data as ``state`` after the copy below, and the arrays the captured graphs point into)
+        self._run_captured("result", graph, control, lambda: self._evaluate_final(work, control), True)
         wp.synchronize_device(m.device)
         if bar is not None:
             bar.close()
-        state.assign(work)
+        self._copy_state(state, work)
         elapsed = time.perf_counter() - t0
         iterations, escapes = self.iteration_counts()
         return self._result(state, control, elapsed, iterations, escapes)
+
+    def prepare_capturable(self, control) -> bool:
+        """Whether :meth:`prepare` is kernel launches only for this control (then it is recorded
+        once and replayed like the step; default False)."""
+        return False
+
+    def _run_captured(self, label: str, graph, control, body, capturable: bool) -> None:
+        """Run ``body`` (kernel launches on the working state): by replaying its graph, recorded
+        with the step's (:meth:`_graph`), where there is one, else directly. ~0.2 µs per recorded
+        launch instead of ~10 µs of Python each: prepare and the final residual were ~0.4 ms of a
+        2 ms solve at N = 100."""
+        aux = self._aux_graphs.get(label) if graph is not None and capturable else None
+        if aux is None:
+            body()
+        else:
+            wp.capture_launch(aux)
+
+    def _record_aux(self, control) -> None:
+        """Record prepare (where :meth:`prepare_capturable`) and the final evaluation for the
+        current key, each run once directly first (modules loaded, lazy buffers allocated; the
+        working state is assigned again by :meth:`relax` afterwards). Here, with the step's graph,
+        so that no capture runs in a worker thread (:func:`~warp_rods.solvers.parallel.relax_parallel`:
+        CPU capture is global)."""
+        work = self._work
+        bodies = {"result": lambda: self._evaluate_final(work, control)}
+        if self.prepare_capturable(control):
+            bodies["prepare"] = lambda: self.prepare(work, control)
+        for label, body in bodies.items():
+            body()
+            wp.synchronize_device(self.model.device)
+            try:
+                with wp.ScopedCapture(device=self.model.device, force_module_load=False) as cap:
+                    body()
+            except Exception:  # pragma: no cover  (the step's capture worked: these should too)
+                continue
+            self._aux_graphs[label] = cap.graph
+
+    def _evaluate_final(self, state, control) -> None:
+        """Energy, gradient and residual of every rod at ``state`` (for the report)."""
+        launch(_fill_int_kernel, dim=self.active.shape[0], inputs=[self.active, 1], device=self.model.device)
+        self.evaluate_residual(state, control)
+
+    def _copy_state(self, dst, src) -> None:
+        """``dst.assign(src)`` by a recorded launch kept per (dst, src) pair: a relax copies between
+        the caller's state and the working state twice, and building the launch's key over its 20
+        arrays was most of each copy's ~10 µs. The record is reused only while both states still
+        hold the arrays it was recorded with."""
+        if not isinstance(dst, State) or not isinstance(src, State):
+            dst.assign(src)
+            return
+        arrays = tuple(getattr(src, f) for f in State._FIELDS) + tuple(getattr(dst, f) for f in State._FIELDS)
+        key = (id(dst), id(src))
+        hit = self._copies.get(key)
+        if hit is None or len(hit[1]) != len(arrays) or not all(a is b for a, b in zip(hit[1], arrays)):
+            if len(self._copies) > 8:
+                self._copies.clear()
+            n = len(State._FIELDS)
+            cmd = wp.launch(_assign_state_kernel, dim=max(dst.x.shape[0], dst.theta.shape[0], dst.base_d1.shape[0]),
+                            inputs=list(arrays[:n]), outputs=list(arrays[n:]), device=dst.x.device, record_cmd=True)
+            hit = self._copies[key] = (cmd, arrays)  # the arrays kept alive: their ids stay theirs
+        hit[0].launch()
+
+    def host(self, arr: wp.array) -> np.ndarray:
+        """``arr.numpy()``; on CPU that is a view of the array's memory, taken once per array (a
+        fresh view costs ~3 µs, and a relax reads ~10): copy what you keep."""
+        if not self._on_cpu:
+            return arr.numpy()
+        hit = self._views.get(id(arr))
+        if hit is None or hit[0] is not arr:  # the array itself is kept: its id stays its own
+            hit = self._views[id(arr)] = (arr, arr.numpy())
+        return hit[1]
 
     # -- graph capture ------------------------------------------------------------------------
     def capture(self, state, control) -> None:
@@ -325,6 +405,8 @@ class RelaxSolver:
             self.use_graph = False
             return None
         self._graph_cache = (key, graph)
+        self._aux_graphs = {}  # prepare and the final evaluation, recorded for this key
+        self._record_aux(control)
         self.graph_captures += 1
         return graph
 
@@ -352,19 +434,18 @@ class RelaxSolver:
                   outputs=[self.residual], device=m.device)
 
     def _result(self, state, control, elapsed: float, iterations: np.ndarray, escapes: np.ndarray) -> RelaxResult:
-        """Report at the returned state: the residual is evaluated once more there, for every rod."""
-        self.active.fill_(1)
-        self.evaluate_residual(state, control)
-        status = self.status.numpy().copy()
+        """Report at the returned state (its residual and energy, for every rod, were evaluated by
+        :meth:`_evaluate_final` at the end of :meth:`relax`)."""
+        status = self.host(self.status)
         codes = np.where(status == RUNNING, self.running_codes(), status)
         # safety net: never call a rod converged whose final residual is far above its tolerance
-        res = self.residual.numpy()
+        res = self.host(self.residual)
         codes = np.where((codes == CONVERGED) & ~(res <= 10.0 * self.tolerance_effective), NOT_CONVERGED, codes)
         return RelaxResult(
             status_codes=codes,
             iterations=iterations,
-            residual=self.residual.numpy().copy(),
-            energy=self.assembly.energy.numpy().copy(),
+            residual=res.copy(),
+            energy=self.host(self.assembly.energy).copy(),
             tolerance=self.tolerance_effective.copy(),
             escapes=escapes,
             solve_time_s=elapsed,

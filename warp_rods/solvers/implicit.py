@@ -17,8 +17,13 @@ grow with N (with D ∝ 1/h it did: 11 iterations at N = 100, 38 at N = 800). Wh
 is more than 100× the rod's initial one (a large step kinked the free end: residual spikes of
 1e4 E·I/L²), a step of an indefinite H + μD is accepted on the same gain-ratio test when the model
 predicts a decrease: rejecting those steps only escalated μ by orders of magnitude, which took a
-dozen steps to undo. Otherwise an indefinite H + μD rejects the step, so that the stability
-probe, not a damped step, picks the branch at a saddle. A warm start (initial residual far below
+dozen steps to undo. Otherwise an indefinite H + μD is never stepped with, so that the stability
+probe, not a damped step, picks the branch at a saddle: the factorisation kernel itself raises μ
+by the rule of a rejected step (μ ← μν, ν ← 2ν) until H + μD is positive definite
+(``ldlt_step_kernel``). Near a saddle (a near-antiparallel field above the buckling load: two
+negative eigenvalues of the straight rod) Nielsen's ÷10 after each accepted step puts μ below the
+definiteness threshold again, and each rejection there cost a whole iteration (evaluation, trial,
+line-search energy): 11 of 28 iterations at φ = 179.755°, Λ = 17.7 (now 17). A warm start (initial residual far below
 the largest this solver has started the rod from, e.g. a small field change after a solve)
 starts from a proportionally smaller μ (≥ μ0/100). One metric and one μ0 for every solve,
 contact included (no per-solve switch). A term that limits the step (the contact term's collision
@@ -64,7 +69,7 @@ import warp as wp
 
 from .._types import BAND, f64
 from ..rod.kinematics import commit_kernel, fill_kernel, retract_kernel, retraction_mode_kernel
-from ..rod.linalg import ldlt_solve_kernel
+from ..rod.linalg import ldlt_step_kernel
 from ..terms.assembly import zero
 from ..validation import check_int_at_least, check_positive
 from .base import RelaxSolver, residual_kernel
@@ -152,7 +157,7 @@ class SolverImplicit(RelaxSolver):
         self.mu, self.nu, self.step_scale, self.scale = z(), z(), z(), z()
         self.g_dot_delta, self.delta_d_delta = z(), z()
         self.tolerance_rod = z()
-        self.mode, self.accepted = z(wp.int32), z(wp.int32)
+        self.mode, self.accepted, self.definite = z(wp.int32), z(wp.int32), z(wp.int32)
         self.negative_pivots, self.most_negative = z(wp.int32), z(wp.int32)
         self.rod_iterations, self.escapes = z(wp.int32), z(wp.int32)
         # 1: a probe's Newton correction taken but not confirmed (probe again); 2: it overshot
@@ -188,12 +193,21 @@ class SolverImplicit(RelaxSolver):
         a.zero(hessian=False)
         for term in self._terms(control):
             term.energy(m, state, control, a.energy, a.energy_abs, self.active)
-        wp.synchronize_device(m.device)
         wp.launch(init_rods_kernel, dim=m.rod_count, inputs=[a.energy, self._tolerance_in, f64(self._mu0())],
                   outputs=[self.status, self.mu, self.nu, self.step_scale, self.rod_iterations, self.escapes,
                            self.tolerance_rod, self.corrected, self.singular], device=m.device)
         wp.launch(status_active_kernel, dim=m.rod_count, inputs=[self.status], outputs=[self.active],
                   device=m.device)
+
+    def prepare_capturable(self, control) -> bool:
+        """Kernel launches only unless a term limits steps (the contact term's carry check and its
+        ``check_jump`` run on the host)."""
+        return not any(term.has_step_limit for term in self._terms(control))
+
+    def _graph_key(self, control) -> tuple:
+        # the scalars the recorded launches carry by value: a changed setting records anew
+        return (*super()._graph_key(control), self._mu0(), self.mu_min, self.mu_max, self.indefinite_residual,
+                self.mu_shrink, self.decrement_tolerance, self.retraction)
 
     def step(self, state, control) -> None:
         """One pseudo-time step for every running rod (no allocation: capturable)."""
@@ -211,13 +225,15 @@ class SolverImplicit(RelaxSolver):
                   inputs=[a.grad, control.dof_fixed, self.dof_rod, m.dof_scale, self.active],
                   outputs=[self.residual], device=dev)
         wp.launch(choose_mode_kernel, dim=m.rod_count,
-                  inputs=[self.status, self.residual, self.tolerance_rod, a.energy, self.rod_iterations, f64(self._mu0())],
-                  outputs=[self.mode, self.mu, self.residual_reference, self.corrected, self.singular], device=dev)
-        wp.launch(ldlt_solve_kernel, dim=m.rod_count,
+                  inputs=[self.status, self.residual, self.tolerance_rod, a.energy, self.rod_iterations, f64(self._mu0()),
+                          self.residual_start, f64(self.indefinite_residual)],
+                  outputs=[self.mode, self.mu, self.residual_reference, self.corrected, self.singular, self.definite,
+                           self.energy_trial, self.energy_trial_abs], device=dev)
+        wp.launch(ldlt_step_kernel, dim=m.rod_count,
                   inputs=[a.band, a.grad, control.dof_fixed, m.rod_dof_start, m.rod_segments, m.dof_damping,
-                          self.mode, self.mu],
-                  outputs=[self.factor, self.delta, self.negative_pivots, self.most_negative, self.g_dot_delta,
-                           self.delta_d_delta], device=dev)
+                          self.mode, self.definite, f64(self.mu_max)],
+                  outputs=[self.mu, self.nu, self.factor, self.delta, self.negative_pivots, self.most_negative,
+                           self.g_dot_delta, self.delta_d_delta], device=dev)
         wp.launch(escape_scale_kernel, dim=m.rod_count,
                   inputs=[self.mode, self.negative_pivots, self.delta, a.grad, m.rod_dof_start, m.rod_segments,
                           m.rod_length, self.step_scale], outputs=[self.scale], device=dev)
@@ -237,8 +253,6 @@ class SolverImplicit(RelaxSolver):
             # contact term's energy() checks this trial's own path once more (a crossing: infinite
             # energy, the step is rejected)
             self._retract(state, tr, control)
-        zero(self.energy_trial)
-        zero(self.energy_trial_abs)
         for term in terms:
             term.energy(m, tr, control, self.energy_trial, self.energy_trial_abs, self.active)
         wp.launch(accept_kernel, dim=m.rod_count,
@@ -267,11 +281,11 @@ class SolverImplicit(RelaxSolver):
 
     def running_codes(self):
         """A rod stopped within the residual tolerance but not the decrement one is SINGULAR."""
-        sing = (self.singular.numpy() != 0) & (self.residual.numpy() <= self.tolerance_effective)
+        sing = (self.host(self.singular) != 0) & (self.host(self.residual) <= self.tolerance_effective)
         return np.where(sing, SINGULAR, NOT_CONVERGED).astype(np.int32)
 
     def iteration_counts(self):
-        return self.rod_iterations.numpy().copy(), self.escapes.numpy().copy()
+        return self.host(self.rod_iterations).copy(), self.host(self.escapes).copy()
 
 
 __all__ = ["SolverImplicit", "CONVERGED", "NOT_CONVERGED", "DIVERGED", "FAILED"]

@@ -10,9 +10,9 @@ as a couple on the edge's two nodes and on its twist, and, where ∇B ≠ 0, the
 * ∂U/∂x̄ = −(∇B)ᵀ m                                            (force part, only if the field has a gradient)
 
 Kernels are generated per field type: a uniform field never evaluates ∇B. The Hessian is the
-symmetrised closed-form Jacobian of this gradient (``magnetic_hessian``: forward mode over the 7
+symmetrised closed-form Jacobian of this gradient (``magnetic_hessian_at``: forward mode over the 7
 DOFs [x_a, θ, x_b], or, without a field gradient, over the 4 variables (e, θ) the energy then
-depends on), with the body force's derivative from the field's ``dgrad_B`` (the exact second
+depends on: :mod:`.magnetic_hessian`), with the body force's derivative from the field's ``dgrad_B`` (the exact second
 derivative of B: dipole). Fields without ``dgrad_B`` (the gridded magnet, sums) keep the
 symmetrised central difference of the gradient for the force part.
 """
@@ -24,6 +24,7 @@ import warp as wp
 from .._types import f64, mat33, mat77, vec3, vec7
 from ..rod.frames import material_d1, material_d2, orthonormalize, parallel_transport
 from .assembly import add_band
+from .magnetic_hessian import magnetic_hessian_e
 from .base import Term
 from ..rod.launch import launch
 
@@ -39,6 +40,11 @@ def magnetic_energy_density(m: vec3, b: vec3, vol: f64):
     return -vol * wp.dot(m, b)
 
 _KERNELS: dict = {}
+
+#: Without a field gradient the energy depends on (e, θ), e = x_b − x_a: DOF i of [x_a, θ, x_b]
+#: maps to column _E_VAR[i] of the (θ, x_b) Jacobian with sign _E_SIGN[i] (x_a enters as −e).
+_E_VAR = (4, 5, 6, 3, 4, 5, 6)
+_E_SIGN = (-1, -1, -1, 1, 1, 1, 1)
 
 
 @wp.func
@@ -94,6 +100,12 @@ def _kernels(field_type, with_gradient: bool, frozen: bool = False, fd_hessian: 
     def magnetic_gradient(q: vec7, t_old: vec3, a1_old: vec3, mag: vec3, vol: f64,
                           params: wp.array2d(dtype=f64), rod: int, b_fixed: vec3):
         l, t, m1, m2, perp, mvec, xm, b = edge_state(q, t_old, a1_old, mag, params, rod, b_fixed)
+        return magnetic_gradient_at(l, t, m1, m2, perp, mvec, xm, b, mag, vol, params, rod)
+
+    @wp.func(module="unique")
+    def magnetic_gradient_at(l: f64, t: vec3, m1: vec3, m2: vec3, perp: vec3, mvec: vec3, xm: vec3, b: vec3,
+                             mag: vec3, vol: f64, params: wp.array2d(dtype=f64), rod: int):
+        """:func:`magnetic_gradient` from the edge's state (:func:`edge_state`, shared with the Hessian)."""
         en = magnetic_energy_density(mvec, b, vol)
         tb = wp.dot(t, b)
         g_e = (mag[2] * (b - t * tb) - perp * tb) * (-vol / l)
@@ -110,13 +122,12 @@ def _kernels(field_type, with_gradient: bool, frozen: bool = False, fd_hessian: 
         return en, g
 
     @wp.func(module="unique")
-    def magnetic_hessian(q: vec7, t_old: vec3, a1_old: vec3, mag: vec3, vol: f64,
-                         params: wp.array2d(dtype=f64), rod: int, b_fixed: vec3, ncol: int):
-        """Jacobian of :func:`magnetic_gradient` in closed form (forward mode): column k is the
-        derivative along DOF k of [x_a, θ, x_b] (with ``ncol`` = 4 only θ and x_b: without a field
-        gradient the energy depends on e and θ alone). Directors move by parallel transport from
-        the current frame: δm = −t (m·δt) + (twist), δt = P δe/ℓ."""
-        l, t, m1, m2, perp, mvec, xm, b = edge_state(q, t_old, a1_old, mag, params, rod, b_fixed)
+    def magnetic_hessian_at(l: f64, t: vec3, m1: vec3, m2: vec3, perp: vec3, mvec: vec3, xm: vec3, b: vec3,
+                            mag: vec3, vol: f64, params: wp.array2d(dtype=f64), rod: int, ncol: int):
+        """Jacobian of :func:`magnetic_gradient` in closed form (forward mode) from the edge's state
+        (:func:`edge_state`): column k is the derivative along DOF k of [x_a, θ, x_b] (the last
+        ``ncol``). Directors move by parallel transport from the current frame: δm = −t (m·δt) +
+        (twist), δt = P δe/ℓ. Without a field gradient: :func:`.magnetic_hessian.magnetic_hessian_e`."""
         tb = wp.dot(t, b)
         gcap = mag[2] * (b - t * tb) - perp * tb
         gb = mat33()
@@ -203,7 +214,9 @@ def _kernels(field_type, with_gradient: bool, frozen: bool = False, fd_hessian: 
         b_fixed = vec3()
         if wp.static(frozen):
             b_fixed = b_edge[e]
-        en, g = magnetic_gradient(q, t_old, a1_old, mag, vol, params, rod, b_fixed)
+        # the edge's geometry, directors and B once, for the gradient and the Hessian
+        l, t, m1, m2, perp, mvec, xm, b = edge_state(q, t_old, a1_old, mag, params, rod, b_fixed)
+        en, g = magnetic_gradient_at(l, t, m1, m2, perp, mvec, xm, b, mag, vol, params, rod)
         wp.atomic_add(energy, rod, en)
         wp.atomic_add(energy_abs, rod, wp.abs(en))
         base = node_dof[edge_node[e]]
@@ -213,24 +226,20 @@ def _kernels(field_type, with_gradient: bool, frozen: bool = False, fd_hessian: 
             h = mat77()
             lx = rest_length[e]
             if wp.static(analytic and with_gradient):
-                h = magnetic_hessian(q, t_old, a1_old, mag, vol, params, rod, b_fixed, 7)
+                h = magnetic_hessian_at(l, t, m1, m2, perp, mvec, xm, b, mag, vol, params, rod, 7)
             elif wp.static(analytic):
                 # no field gradient: the energy depends on e = x_b − x_a and θ only. Columns θ and x_b
-                # (= e) of the closed-form Jacobian, then H_q = Jᵀ H_e J (x_a enters as −e)
-                j7 = magnetic_hessian(q, t_old, a1_old, mag, vol, params, rod, b_fixed, 4)
+                # (= e) of the closed-form Jacobian, then H_q = Jᵀ H_e J (x_a enters as −e), symmetrised
+                # and added with constant indices and signs (entry (i, j) is ±j7[ui, uj])
+                j7 = magnetic_hessian_e(l, t, m1, m2, perp, b, mag, vol)
                 for i in range(7):
-                    ui = i
-                    ci = f64(1.0)
-                    if i < 3:
-                        ui = i + 4
-                        ci = f64(-1.0)
-                    for j in range(7):
-                        uj = j
-                        cj = f64(1.0)
-                        if j < 3:
-                            uj = j + 4
-                            cj = f64(-1.0)
-                        h[i, j] = ci * cj * j7[ui, uj]
+                    for j in range(wp.static(i + 1)):
+                        sym = f64(0.5) * (j7[wp.static(_E_VAR[i]), wp.static(_E_VAR[j])]
+                                          + j7[wp.static(_E_VAR[j]), wp.static(_E_VAR[i])])
+                        if wp.static(_E_SIGN[i] * _E_SIGN[j] < 0):
+                            sym = -sym
+                        add_band(band, base + wp.static(i), base + wp.static(j), sym)
+                return
             else:
                 # central differences of the gradient over all 7 DOFs (the reference; and the force
                 # part of fields without dgrad_B)
@@ -247,8 +256,9 @@ def _kernels(field_type, with_gradient: bool, frozen: bool = False, fd_hessian: 
                     for i in range(7):
                         h[i, k] = (gp[i] - gm[i]) / (f64(2.0) * step)
             for i in range(7):
-                for j in range(i + 1):
-                    add_band(band, base + i, base + j, f64(0.5) * (h[i, j] + h[j, i]))
+                for j in range(wp.static(i + 1)):
+                    add_band(band, base + wp.static(i), base + wp.static(j),
+                             f64(0.5) * (h[wp.static(i), wp.static(j)] + h[wp.static(j), wp.static(i)]))
 
     @wp.kernel(module="unique", enable_backward=False)
     def energy_kernel(
