@@ -5,7 +5,8 @@
 
 Each launch of one recorded ``step()`` is captured alone 50 times as a Warp graph and replayed
 (best of 5, process CPU time, so a loaded machine inflates it less than wall time); a kernel
-launched several times per iteration is summed. The parts of a relax (graph replays, prepare,
+launched several times per iteration is summed. The parts of a relax (the iterations' graph replays;
+prepare and the final residual evaluation, "result", replayed graphs of their own; the host's
 report) are timed by wrapping the solver's methods, for the fastest of 20 relaxes. Kernels measured alone run with warm caches:
 their sum is a lower bound of the replay time measured inside a relax.
 """
@@ -63,23 +64,39 @@ def profile(segments: int = 100, rods: int = 1, repeats: int = 50) -> dict:
         kernels[kernel.key] = kernels.get(kernel.key, 0.0) + best / repeats
 
     # the parts of a whole relax from the straight rod
+    # prepare and the final residual evaluation run through ``_run_captured`` (replays of graphs
+    # recorded with the step's): each is timed as its own part, and its replay is not counted
+    # among the iterations' graph replays
     parts = collections.defaultdict(float)
-    for name in ("prepare", "_result"):
-        method = getattr(solver, name)
+    inside = []
+    run_captured = solver._run_captured
 
-        def timed(*a, _m=method, _n=name, **k):
-            t0 = time.perf_counter()
-            out = _m(*a, **k)
-            parts[_n] += time.perf_counter() - t0
-            return out
+    def timed_captured(label, *a, **k):
+        inside.append(label)
+        t0 = time.perf_counter()
+        try:
+            return run_captured(label, *a, **k)
+        finally:
+            parts[label] += time.perf_counter() - t0
+            inside.pop()
 
-        setattr(solver, name, timed)
+    solver._run_captured = timed_captured
+    result = solver._result
+
+    def timed_result(*a, **k):
+        t0 = time.perf_counter()
+        out = result(*a, **k)
+        parts["report"] += time.perf_counter() - t0
+        return out
+
+    solver._result = timed_result
     replay = wp.capture_launch
 
     def timed_replay(graph):
         t0 = time.perf_counter()
         replay(graph)
-        parts["graph replays"] += time.perf_counter() - t0
+        if not inside:
+            parts["graph replays"] += time.perf_counter() - t0
 
     wp.capture_launch = timed_replay
     relax_time, best_parts, its = float("inf"), {}, 0
@@ -95,6 +112,7 @@ def profile(segments: int = 100, rods: int = 1, repeats: int = 50) -> dict:
             its = int(r.iterations.max())
     finally:
         wp.capture_launch = replay
+        del solver._run_captured, solver._result  # the class's methods again
     return {
         "segments": segments, "rods": rods, "launches_per_iteration": len(recorded),
         "kernels_us": {k: v * 1e6 for k, v in kernels.items()},
