@@ -88,7 +88,8 @@ def run_ours(kind, phi, load, n, ref, max_steps):
 
 
 def warm_resolve(solver, model, control, state, spec, phi, load):
-    """Re-solve from the converged ``state`` after the field turned by 1° (steering): best of 15."""
+    """Re-solve from the converged ``state`` after the field turned by 1° (steering): best of 50
+    (a sub-millisecond solve: 15 repeats left a 0.44-0.60 ms spread between runs on an idle machine)."""
     from warp_rods.rod.presets import planar_field
 
     field = control.field
@@ -97,7 +98,7 @@ def warm_resolve(solver, model, control, state, spec, phi, load):
     converged = model.state()
     converged.assign(state)
     best, its = float("inf"), 0
-    for _ in range(15):
+    for _ in range(50):
         state.assign(converged)
         field.params.assign(b1)
         t0 = time.perf_counter()

@@ -186,8 +186,11 @@ def navigation_section() -> str:
                f"{nav['route_length_m'] * 1e3:.0f} mm route, {nav['segments']} edges) | ≤ {nav['target_s']:.0f} s | "
                f"**{nav['wall_time_s']:.1f} s** navigating ({nav['steps']} increments, {nav['retractions']} retractions, "
                f"{nav['iterations_per_step']:.1f} iterations per increment), {nav['total_time_s']:.1f} s with set-up |")
+    runs = nav.get("frames_per_second_runs")
+    spread = (f" (best of {len(runs)} runs of the same trajectory: " + ", ".join(f"{v:.0f}" for v in runs) + " /s)"
+              if runs and len(runs) > 1 else "")
     out.append(f"| increments per second, default (the same run) | ≥ {nav.get('target_increments_per_s', 100.0):.0f} /s "
-               f"(issue 18) | **{nav['frames_per_second']:.0f} /s** |")
+               f"(issue 18) | **{nav['frames_per_second']:.0f} /s**{spread} |")
     out.append(f"| increments per second, N = {ips['segments']} edges, over the increments in contact "
                f"({ips['increments_in_contact']} of {ips['increments']}; {ips['contact_samples']} contact samples) | "
                f"≥ {ips['target_per_s']:.0f} /s (issue 18) | "
