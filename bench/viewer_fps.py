@@ -64,8 +64,11 @@ NAVIGATE_PACES = (10.0, 60.0, None)
 def navigate_rates(seconds: float, stats: dict | None, viewer_factory, connect=None,
                    paces=NAVIGATE_PACES) -> list[dict]:
     """The live navigation loop's redraw rate at each pace (see the module docstring). Each pace
-    starts the default phantom's navigation from the sheath and runs ``seconds`` (or until the
-    navigation ends: then it restarts from the sheath, as the viewer's Reset does)."""
+    starts the default phantom's navigation from the sheath and runs ``seconds`` of navigating; a
+    navigation that ends (the target reached: the scene pauses the motion) restarts from the sheath
+    as the viewer's Reset does (a new navigator, motion back to "insert"). A restart's set-up is
+    not navigating: its time is left out of the window, and only ticks with an increment count
+    (a paused loop redraws nothing new)."""
     from scenes.navigate import build_case, build_navigator, build_parser
     from scenes.navigate_live import LiveSession
     from warp_rods.navigation.cases import plan
@@ -80,9 +83,13 @@ def navigate_rates(seconds: float, stats: dict | None, viewer_factory, connect=N
     try:
         if connect is not None:
             connect(viewer.url)  # the browser on the page before the first pace
-        for pace in paces:
+        def restart():
             session.nav = build_navigator(args, case, route)  # from the sheath, as Reset does
-            update_s, step_s, redraws = [], [], 0
+            viewer.set_controls(motion="insert")
+
+        for pace in paces:
+            restart()
+            update_s, step_s, redraws, excluded = [], [], 0, 0.0
             real_update = viewer.update
 
             def timed_update(*a, **k):
@@ -95,22 +102,25 @@ def navigate_rates(seconds: float, stats: dict | None, viewer_factory, connect=N
             t0 = time.perf_counter()
             increments = 0
             try:
-                while time.perf_counter() - t0 < seconds:
-                    t1 = time.perf_counter()
+                while time.perf_counter() - t0 - excluded < seconds:
                     if session.nav.done:
-                        session.nav = build_navigator(args, case, route)
+                        tr = time.perf_counter()
+                        restart()
+                        excluded += time.perf_counter() - tr
+                    t1 = time.perf_counter()
                     n_before = session.nav.steps
                     moved = session.tick()
                     if moved:
                         step_s.append(time.perf_counter() - t1 - (update_s[-1] if update_s else 0.0))
                         increments += session.nav.steps - n_before
-                    redraws += 1
+                        redraws += 1
                     if pace is not None:
                         time.sleep(max(0.0, 1.0 / pace - (time.perf_counter() - t1)))
             finally:
                 viewer.update = real_update
-            elapsed = time.perf_counter() - t0
+            elapsed = time.perf_counter() - t0 - excluded
             row = {"requested_per_s": pace, "redraws_per_s": redraws / elapsed, "increments": increments,
+                   "restart_s_excluded": excluded,
                    "update_ms_median": 1e3 * float(np.median(update_s)) if update_s else float("nan"),
                    "increment_ms_median": 1e3 * float(np.median(step_s)) if step_s else float("nan"),
                    "kept": pace is None or redraws / elapsed >= 0.9 * pace}
