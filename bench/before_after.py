@@ -36,7 +36,9 @@ for n in [int(a) for a in sys.argv[1:]]:
     init, st = model.state(), model.state()
     solver.relax(st, control)
     walls, cpus = [], []
-    for _ in range(7 if n <= 200 else 3):
+    # bench.error_vs_runtime's rule: >= 15 calls (3 above N = 200) spread over >= 0.5 s
+    start = time.perf_counter()
+    while len(walls) < (15 if n <= 200 else 3) or time.perf_counter() - start < 0.5:
         st.assign(init)
         t0, c0 = time.perf_counter(), time.process_time()
         res = solver.relax(st, control)
@@ -51,7 +53,9 @@ for n in [int(a) for a in sys.argv[1:]]:
         b0 = field.params.numpy().copy()
         b1 = planar_field(spec, math.radians(136.0), 10.0).params.numpy()
         best, its = float("inf"), 0
-        for _ in range(7):
+        start, done = time.perf_counter(), 0
+        while done < 50 or time.perf_counter() - start < 0.5:
+            done += 1
             st.assign(conv)
             field.params.assign(b1)
             t0 = time.perf_counter()

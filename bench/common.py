@@ -31,13 +31,19 @@ def machine_info() -> dict:
     return info
 
 
-def best_time(fn: Callable[[], object], repeats: int = 3) -> tuple[float, object]:
-    """Smallest wall time of ``repeats`` calls (after the caller's warm-up) and the last result."""
+def best_time(fn: Callable[[], object], repeats: int = 3, min_seconds: float = 0.0) -> tuple[float, object]:
+    """Smallest wall time of ``repeats`` calls (after the caller's warm-up) and the last result;
+    with ``min_seconds``, calls go on until that much time has passed as well (as ``timeit``'s
+    autorange does): on this shared VM the machine slows down in bursts of ~0.1–0.5 s, which 15
+    calls of a 1 ms solve all fall into (N = 100: 0.96–1.49 ms between runs of the same code)."""
     best, out = float("inf"), None
-    for _ in range(max(1, repeats)):
+    start = time.perf_counter()
+    done = 0
+    while done < max(1, repeats) or time.perf_counter() - start < min_seconds:
         t0 = time.perf_counter()
         out = fn()
         best = min(best, time.perf_counter() - t0)
+        done += 1
     return best, out
 
 

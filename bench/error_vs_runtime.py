@@ -15,7 +15,9 @@ Solvers:
   labelled by tolerance instead of N).
 Times are wall-clock after a warm-up (Warp kernels built/loaded, numba JIT compiled); Warp's
 kernel build time is reported separately. Memory: bytes of the Warp arrays a solve holds for our
-solvers; Python-heap peak (tracemalloc) during the solve for the peers.
+solvers; Python-heap peak (tracemalloc) during the solve for the peers, from a separate run (a run
+under tracemalloc is not timed: it slows Python code down). Sub-second solves are timed as the best
+of repeated calls spread over at least 0.5 s (this shared VM slows down in bursts).
 """
 
 from __future__ import annotations
@@ -46,37 +48,57 @@ def reference(phi, load):
 
 
 def run_ours(kind, phi, load, n, ref, max_steps):
+    """Our solver on one case. The implicit solver at N <= 200 is timed on 3 instances (model and
+    solver built anew, all kept alive) and the median instance reported: the time of one instance
+    depends on where its arrays land in memory (N = 100: 0.95-1.35 ms between instances of the same
+    code, each steady within itself)."""
     import warp_rods as wr
     from warp_rods.rod.presets import CantileverSpec, cantilever_model, planar_field
 
     spec = CantileverSpec(segments=n)
-    t0 = time.perf_counter()
-    model = cantilever_model(spec)
-    control = model.control(planar_field(spec, phi, load))
+
+    def instance():
+        t0 = time.perf_counter()
+        model = cantilever_model(spec)
+        control = model.control(planar_field(spec, phi, load))
+        if kind == "implicit":
+            solver = wr.SolverImplicit(model)
+            relax = lambda st: solver.relax(st, control)  # noqa: E731
+        else:
+            solver = wr.SolverExplicit(model)
+            relax = lambda st: solver.relax(st, control, max_iterations=max_steps)  # noqa: E731
+        init = model.state()
+        state = model.state()
+        relax(state)  # warm-up: kernels built or loaded, graph captured
+        setup = time.perf_counter() - t0
+
+        def once():
+            state.assign(init)
+            return relax(state)
+
+        # implicit: best of >= 15 (3 above N = 200) calls spread over >= 0.5 s (the machine slows down in bursts)
+        wall, result = best_time(once, repeats=(15 if n <= 200 else 3) if kind == "implicit" else 1,
+                                 min_seconds=0.5 if kind == "implicit" else 0.0)
+        warm = warm_resolve(solver, model, control, state, spec, phi, load) if kind == "implicit" else {}
+        return dict(model=model, control=control, solver=solver, state=state, init=init, setup=setup, wall=wall,
+                    result=result, warm=warm)
+
+    runs = [instance() for _ in range(3 if kind == "implicit" and n <= 200 else 1)]
+    by_time = sorted(runs, key=lambda r: r["wall"])
+    pick = by_time[len(by_time) // 2]
+    model, solver, state, init, result = pick["model"], pick["solver"], pick["state"], pick["init"], pick["result"]
+    wall, setup = pick["wall"], runs[0]["setup"]
+    warm = {}
     if kind == "implicit":
-        solver = wr.SolverImplicit(model)
-        relax = lambda st: solver.relax(st, control)  # noqa: E731
-    else:
-        solver = wr.SolverExplicit(model)
-        relax = lambda st: solver.relax(st, control, max_iterations=max_steps)  # noqa: E731
-    init = model.state()
-    state = model.state()
-    relax(state)  # warm-up: kernels built or loaded, graph captured
-    setup = time.perf_counter() - t0
-
-    def once():
-        state.assign(init)
-        return relax(state)
-
-    wall, result = best_time(once, repeats=(15 if n <= 200 else 3) if kind == "implicit" else 1)
+        warm_times = sorted(r["warm"]["warm_resolve_time_s"] for r in runs)
+        warm = dict(pick["warm"], warm_resolve_time_s=warm_times[len(warm_times) // 2],
+                    warm_resolve_time_s_instances=[r["warm"]["warm_resolve_time_s"] for r in runs])
     t = state.tangent.numpy()[-1]
     angle = math.atan2(t[1], t[0])
     tip = state.x.numpy()[-1, :2] / spec.length
-    warm = {}
-    if kind == "implicit":
-        warm = warm_resolve(solver, model, control, state, spec, phi, load)
     return {**warm,
         "wall_time_s": wall,
+        "wall_time_s_instances": [r["wall"] for r in runs],
         "iterations": int(result.iterations[0]),
         "converged": bool(result.converged),
         "residual": float(result.residual[0]),
@@ -88,8 +110,9 @@ def run_ours(kind, phi, load, n, ref, max_steps):
 
 
 def warm_resolve(solver, model, control, state, spec, phi, load):
-    """Re-solve from the converged ``state`` after the field turned by 1° (steering): best of 50
-    (a sub-millisecond solve: 15 repeats left a 0.44-0.60 ms spread between runs on an idle machine)."""
+    """Re-solve from the converged ``state`` after the field turned by 1° (steering): best of at
+    least 50 calls spread over >= 0.5 s (a sub-millisecond solve: 15 repeats left a 0.44-0.60 ms
+    spread between runs on an idle machine, which slows down in bursts)."""
     from warp_rods.rod.presets import planar_field
 
     field = control.field
@@ -98,7 +121,9 @@ def warm_resolve(solver, model, control, state, spec, phi, load):
     converged = model.state()
     converged.assign(state)
     best, its = float("inf"), 0
-    for _ in range(50):
+    start, done = time.perf_counter(), 0
+    while done < 50 or time.perf_counter() - start < 0.5:
+        done += 1
         state.assign(converged)
         field.params.assign(b1)
         t0 = time.perf_counter()
@@ -115,10 +140,14 @@ def run_pyelastica(clamp, phi, load, n, ref, max_time):
     from warp_rods.rod.builder import DEFAULT_DENSITY
     from warp_rods.rod.presets import DEFAULT_LENGTH, DEFAULT_MAGNETIZATION, DEFAULT_RADIUS, DEFAULT_YOUNGS_MODULUS
 
+    def solve():
+        return solve_pyelastica(phi, load, n, clamp=clamp, max_time=max_time, length=DEFAULT_LENGTH,
+                                radius=DEFAULT_RADIUS, youngs_modulus=DEFAULT_YOUNGS_MODULUS,
+                                magnetization=DEFAULT_MAGNETIZATION, density=DEFAULT_DENSITY)
+
+    out = solve()  # timed without tracemalloc (it slows Python code down); the memory from a second run
     tracemalloc.start()
-    out = solve_pyelastica(phi, load, n, clamp=clamp, max_time=max_time, length=DEFAULT_LENGTH, radius=DEFAULT_RADIUS,
-                           youngs_modulus=DEFAULT_YOUNGS_MODULUS, magnetization=DEFAULT_MAGNETIZATION,
-                           density=DEFAULT_DENSITY)
+    solve()
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     tip = np.asarray(out["tip_position_over_L"])[:2]
@@ -187,8 +216,11 @@ def solve_bvp_seeded(phi, load, tol, nodes: int = 101):
 def run_bvp(phi, load, tol, ref, seeded: bool = False):
     call = solve_bvp_seeded(phi, load, tol) if seeded else (lambda: solve_bvp_planar(phi, load, tol))
     call()  # warm-up
+    # timed without tracemalloc (it slows Python code down: it had inflated these rows), the same
+    # best-of rule as ours; the memory from one more call under tracemalloc
+    wall, out = best_time(call, repeats=3, min_seconds=0.5)
     tracemalloc.start()
-    wall, out = best_time(call, repeats=3)
+    call()
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     yb = out.y[:, -1]

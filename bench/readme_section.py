@@ -47,6 +47,26 @@ def _slowest(batch) -> str:
             "near-antiparallel ones, whose straight start lies near a saddle and whose tip turns through almost 180°")
 
 
+def _before_after(ab, title: str) -> list:
+    """A before/after table of ``bench/before_after.py``'s JSON (best of its rounds per tree)."""
+    out = [title, "", "| N | iterations before → after | time before → after | speed-up |", "| --- | --- | --- | --- |"]
+    after = {r["segments"]: r for r in ab["after"]}
+    for b in ab["before"]:
+        a = after.get(b["segments"])
+        if a:
+            out.append(f"| {b['segments']} | {b['iterations']} → {a['iterations']} | {_ms(b['wall_time_s'])} → "
+                       f"{_ms(a['wall_time_s'])} | {b['wall_time_s'] / a['wall_time_s']:.1f}× |")
+    b100 = next((r for r in ab["before"] if r["segments"] == 100), None)
+    a100 = after.get(100)
+    if b100 and a100 and "warm_resolve_time_s" in a100:
+        out.append(f"| 100, warm re-solve after 1° | {b100['warm_resolve_iterations']} → "
+                   f"{a100['warm_resolve_iterations']} | {_ms(b100['warm_resolve_time_s'])} → "
+                   f"{_ms(a100['warm_resolve_time_s'])} | "
+                   f"{b100['warm_resolve_time_s'] / a100['warm_resolve_time_s']:.1f}× |")
+    out.append("")
+    return out
+
+
 def _targets(data):
     return "\n".join(f"| {t['target']} | {'yes' if t['holds'] else '**no**'} | {t['measured']} |" for t in data["targets"])
 
@@ -86,8 +106,15 @@ def section() -> str:
             _targets(ev), ""]
     ours = _row(rows, "warp_rods implicit", 135.0, 10.0, "N=100")
     if ours and "warm_resolve_time_s" in ours:
+        spread = ""
+        if len(ours.get("wall_time_s_instances", [])) > 1:
+            cold, warm = ours["wall_time_s_instances"], ours["warm_resolve_time_s_instances"]
+            spread = (f" The times are the median of {len(cold)} solver instances (each the best of calls spread over "
+                      f"0.5 s): cold {_ms(min(cold))}–{_ms(max(cold))}, warm {_ms(min(warm))}–{_ms(max(warm))}; an "
+                      "instance's time depends on where its arrays land in memory (the same code after other "
+                      "instances were built, as in the before/after probe below, ran up to ~25 % slower).")
         out.append(f"A warm re-solve after a 1° turn of the field (steering) takes {_ms(ours['warm_resolve_time_s'])} "
-                   f"({ours['warm_resolve_iterations']} iterations). `solve_bvp` is the better tool for the *planar* "
+                   f"({ours['warm_resolve_iterations']} iterations).{spread} `solve_bvp` is the better tool for the *planar* "
                    "problem (a 1D ODE with 4th-order adaptive collocation) and is what `analytic/` checks against; "
                    "the rod simulator is for what it cannot do (3D, twist, non-uniform fields, contact, batches). "
                    "FIRE relaxes the same discretisation to the same answer orders of magnitude slower: the explicit "
@@ -113,32 +140,29 @@ def section() -> str:
     build = sc["kernel_build"]
     out += ["", "| target | holds | measured |", "| --- | --- | --- |", _targets(sc), "",
             f"Warp kernel build: {build['cold']['build_and_first_step_s']:.1f} s cold (empty kernel cache, set-up + "
-            f"first step of a cantilever), {build['warm']['build_and_first_step_s']:.2f} s warm (cache hit). The "
+            f"first step of a cantilever), {build['warm']['build_and_first_step_s']:.2f} s warm (cache hit"
+            + (f"; {build['warm']['module_hashing_s']:.2f} s of it Warp hashing the modules to find them in the cache: "
+               "kernels whose `wp.static` expressions depend on loop variables — the unrolled LDLᵀ, Hessian pull-back "
+               "and magnetic Hessian — are code-generated to be hashed, once per process"
+               if "module_hashing_s" in build["warm"] else "") + "). The "
             "relaxation step is recorded once as a Warp graph and replayed (CPU capture works in Warp 1.19). Warp's "
             "CPU kernels are single-threaded, but launches release the GIL: independent shards of a batch relax in "
             "parallel threads (`RodBuilder.finalize_shards`, `wr.relax_parallel`). No GPU was available to this "
             "project's sessions so far: no CUDA number is claimed; `bench/cuda_check.sh` is the prepared run for a "
             "machine with one.", ""]
     if ab:
-        out += ["**Before/after issue #13** (`bench/before_after.py`, both trees in one run, alternating; "
-                f"load average {ab['load_average'][0]:.1f}): analytic bend–twist and magnetic Hessians, a mass-like "
-                "pseudo-time metric (iterations flat in N), a faster banded LDLᵀ, fewer launches and copies per "
-                "relax:", "",
-                "| N | iterations before → after | time before → after | speed-up |", "| --- | --- | --- | --- |"]
-        after = {r["segments"]: r for r in ab["after"]}
-        for b in ab["before"]:
-            a = after.get(b["segments"])
-            if a:
-                out.append(f"| {b['segments']} | {b['iterations']} → {a['iterations']} | {_ms(b['wall_time_s'])} → "
-                           f"{_ms(a['wall_time_s'])} | {b['wall_time_s'] / a['wall_time_s']:.1f}× |")
-        b100 = next((r for r in ab["before"] if r["segments"] == 100), None)
-        a100 = after.get(100)
-        if b100 and a100 and "warm_resolve_time_s" in a100:
-            out.append(f"| 100, warm re-solve after 1° | {b100['warm_resolve_iterations']} → "
-                       f"{a100['warm_resolve_iterations']} | {_ms(b100['warm_resolve_time_s'])} → "
-                       f"{_ms(a100['warm_resolve_time_s'])} | "
-                       f"{b100['warm_resolve_time_s'] / a100['warm_resolve_time_s']:.1f}× |")
-        out.append("")
+        out += _before_after(ab, "**Before/after issue #13** (`bench/before_after.py`, both trees in one run, "
+                             f"alternating; load average {ab['load_average'][0]:.1f}): analytic bend–twist and "
+                             "magnetic Hessians, a mass-like pseudo-time metric (iterations flat in N), a faster "
+                             "banded LDLᵀ, fewer launches and copies per relax:")
+    ab18 = _load("before_after_18.json")
+    if ab18:
+        out += _before_after(ab18, "**Before/after the second #18 pass** (`bench/before_after.py --baseline` a "
+                             "checkout of c522e7d, both trees in one run, alternating; load average "
+                             f"{ab18['load_average'][0]:.1f}): the Hessian pull-back and the banded LDLᵀ unrolled with "
+                             "constant indices, the stencil geometry computed once for gradient and Hessian, prepare "
+                             "and the final residual replayed as graphs, μ raised inside the factorisation at "
+                             "saddles:")
     missed = [t["target"] for t in ev["targets"] + sc["targets"] if not t["holds"]]
     if pr:
         top = sorted(pr["kernels_us"].items(), key=lambda kv: -kv[1])[:5]
@@ -147,6 +171,18 @@ def section() -> str:
                    + f" of {pr['kernel_sum_us']:.0f} µs ({pr['launches_per_iteration']} launches); a whole relax "
                    f"{pr['relax_ms']:.2f} ms = " + ", ".join(f"{k} {v:.2f} ms" for k, v in pr["parts_ms"].items())
                    + " + copies and status reads.")
+        bvp_missed = [t for t in missed if "solve_bvp" in t]
+        missed = [t for t in missed if "solve_bvp" not in t]
+        bvp = _row(rows, "scipy solve_bvp", 135.0, 10.0, "tol 0.001")
+        if bvp_missed and bvp and ours:
+            out.append("")
+            out.append(f"Not reached: {'; '.join(bvp_missed)}. On this smooth planar problem `solve_bvp` at tol 1e-3 "
+                       f"needs {bvp['iterations']} collocation nodes and reaches {bvp['tip_angle_error_deg']:.1e}° in "
+                       f"{_ms(bvp['wall_time_s'])}, against our N = 100 rod's {ours['tip_angle_error_deg']:.1e}° in "
+                       f"{_ms(ours['wall_time_s'])}: the rod is a second-order 3D discretisation, collocation is "
+                       "4th order in 1D. Earlier runs of this bench timed the peers under `tracemalloc` (which slows "
+                       "their Python several-fold) and had `solve_bvp` slower; they are now timed without it, the memory "
+                       "from a separate run.")
         if missed:
             out.append("")
             big = max(sc["batch"], key=lambda b: b["rods"])

@@ -36,6 +36,18 @@ import warp as wp
 import warp_rods as wr
 from warp_rods.rod.presets import CantileverSpec, cantilever_model, planar_field
 wp.init()
+# the time Warp spends hashing modules (to find them in the kernel cache): kernels whose wp.static
+# expressions depend on loop variables (the unrolled LDL^T, pull-back and Hessians) are
+# code-generated to be hashed, on every process start, cache hit or not
+hashing = [0.0]
+_hash = wp.Module.get_module_hash
+def _timed_hash(self, *a, **k):
+    h0 = time.perf_counter()
+    try:
+        return _hash(self, *a, **k)
+    finally:
+        hashing[0] += time.perf_counter() - h0
+wp.Module.get_module_hash = _timed_hash
 t1 = time.perf_counter()
 spec = CantileverSpec(segments=20)
 model = cantilever_model(spec)
@@ -43,7 +55,7 @@ control = model.control(planar_field(spec, math.radians(135), 10.0))
 solver = wr.SolverImplicit(model)
 solver.relax(model.state(), control, max_iterations=1)
 t2 = time.perf_counter()
-print(json.dumps({"import_s": t1 - t0, "build_and_first_step_s": t2 - t1}))
+print(json.dumps({"import_s": t1 - t0, "build_and_first_step_s": t2 - t1, "module_hashing_s": hashing[0]}))
 """
 
 
@@ -59,25 +71,36 @@ def kernel_build_times() -> dict:
 
 
 def time_single(n: int, device: str = "cpu") -> dict:
+    """One cantilever solve at N; at N <= 200 on 3 instances (all kept alive), the median reported
+    (an instance's time depends on where its arrays land in memory: N = 100, 0.95-1.35 ms)."""
     import warp_rods as wr
     from warp_rods.rod.presets import CantileverSpec, cantilever_model, planar_field
 
     spec = CantileverSpec(segments=n)
-    model = cantilever_model(spec, device=device)
-    control = model.control(planar_field(spec, math.radians(135), 10.0, device))
-    solver = wr.SolverImplicit(model)
-    init, state = model.state(), model.state()
-    solver.relax(state, control)
 
-    def once():
-        state.assign(init)
-        return solver.relax(state, control)
+    def instance():
+        model = cantilever_model(spec, device=device)
+        control = model.control(planar_field(spec, math.radians(135), 10.0, device))
+        solver = wr.SolverImplicit(model)
+        init, state = model.state(), model.state()
+        solver.relax(state, control)
 
-    wall, r = best_time(once, repeats=3 if n <= 400 else 1)
-    return {"segments": n, "wall_time_s": wall, "iterations": int(r.iterations[0]), "converged": r.converged,
+        def once():
+            state.assign(init)
+            return solver.relax(state, control)
+
+        # the repeats of bench.error_vs_runtime, spread over >= 0.5 s (best of 3 left 0.96-1.49 ms at
+        # N = 100 between runs of the same code: the machine slows down in bursts)
+        wall, r = best_time(once, repeats=15 if n <= 200 else (3 if n <= 400 else 1), min_seconds=0.5)
+        return wall, r, (model, solver, state, init)
+
+    runs = [instance() for _ in range(3 if n <= 200 else 1)]
+    wall, r, held = sorted(runs, key=lambda x: x[0])[len(runs) // 2]
+    return {"segments": n, "wall_time_s": wall, "wall_time_s_instances": [x[0] for x in runs],
+            "iterations": int(r.iterations[0]), "converged": r.converged,
             "residual": float(r.residual[0]), "tolerance": float(r.tolerance[0]),
             "time_per_iteration_s": wall / max(1, int(r.iterations[0])),
-            "memory_bytes": warp_bytes(model, solver, state, init)}
+            "memory_bytes": warp_bytes(*held)}
 
 
 def time_batch(count: int, n: int = 50, device: str = "cpu") -> dict:
