@@ -27,7 +27,7 @@ import numpy as np
 import warp as wp
 
 from .._types import BAND, f64
-from ..rod.linalg import MODE_PROBE, ldlt_solve_kernel
+from ..rod.linalg import MODE_PROBE, ldlt_step_kernel
 
 wp.set_module_options({"enable_backward": False})
 
@@ -44,7 +44,7 @@ def factor_solve_kernel(
     out: wp.array2d(dtype=f64),
 ):
     """out[:, c] = A⁻¹ rhs[:, c] per rod with A = L diag(d) Lᵀ in the band storage of
-    :func:`warp_rods.rod.linalg.ldlt_solve_kernel` (fixed DOFs: identity rows, zero result)."""
+    `warp_rods.rod.linalg.ldlt_step_kernel` (fixed DOFs: identity rows, zero result)."""
     rod = wp.tid()
     s = rod_dof_start[rod]
     n = 4 * rod_segments[rod] + 3
@@ -85,11 +85,12 @@ def refactor(solver, state, control, terms) -> None:
     for t in terms:
         t.evaluate(m, state, control, asm, active, True)
     mode = wp.full(m.rod_count, int(MODE_PROBE), dtype=wp.int32, device=m.device)
-    wp.launch(ldlt_solve_kernel, dim=m.rod_count,
+    # the probe's factorisation (MODE_PROBE: H itself, μ and ν untouched)
+    wp.launch(ldlt_step_kernel, dim=m.rod_count,
               inputs=[asm.band, asm.grad, control.dof_fixed, m.rod_dof_start, m.rod_segments, m.dof_damping, mode,
-                      solver.mu],
-              outputs=[solver.factor, solver.delta, solver.negative_pivots, solver.most_negative, solver.g_dot_delta,
-                       solver.delta_d_delta], device=m.device)
+                      solver.definite, f64(solver.mu_max)],
+              outputs=[solver.mu, solver.nu, solver.factor, solver.delta, solver.negative_pivots, solver.most_negative,
+                       solver.g_dot_delta, solver.delta_d_delta], device=m.device)
 
 
 def factor_is_probe(solver) -> bool:

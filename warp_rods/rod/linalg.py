@@ -159,44 +159,6 @@ def finish_solve(grad: wp.array(dtype=f64), fixed: wp.array(dtype=wp.int32), dam
 
 
 @wp.kernel
-def ldlt_solve_kernel(
-    band: wp.array2d(dtype=f64),
-    grad: wp.array(dtype=f64),
-    fixed: wp.array(dtype=wp.int32),
-    rod_dof_start: wp.array(dtype=wp.int32),
-    rod_segments: wp.array(dtype=wp.int32),
-    damping: wp.array(dtype=f64),
-    mode: wp.array(dtype=wp.int32),
-    mu: wp.array(dtype=f64),
-    # outputs
-    factor: wp.array2d(dtype=f64),
-    delta: wp.array(dtype=f64),
-    negative_pivots: wp.array(dtype=wp.int32),
-    most_negative: wp.array(dtype=wp.int32),
-    g_dot_delta: wp.array(dtype=f64),
-    delta_d_delta: wp.array(dtype=f64),
-):
-    rod = wp.tid()
-    m = mode[rod]
-    if m == MODE_IDLE:
-        return
-    s = rod_dof_start[rod]
-    n = 4 * rod_segments[rod] + 3
-    shift = f64(0.0)  # μ in a damped step (the metric D is per DOF), 0 in a probe
-    if m == MODE_STEP:
-        shift = mu[rod]
-    neg, kneg = factor_forward(band, grad, fixed, damping, factor, delta, s, n, shift)
-    negative_pivots[rod] = neg
-    most_negative[rod] = kneg
-    escape = int(0)
-    if m == MODE_PROBE and neg > 0:
-        escape = 1
-    gd, dd = finish_solve(grad, fixed, damping, factor, delta, s, n, escape, kneg)
-    g_dot_delta[rod] = gd
-    delta_d_delta[rod] = dd
-
-
-@wp.kernel
 def ldlt_step_kernel(
     band: wp.array2d(dtype=f64),
     grad: wp.array(dtype=f64),
@@ -217,7 +179,9 @@ def ldlt_step_kernel(
     g_dot_delta: wp.array(dtype=f64),
     delta_d_delta: wp.array(dtype=f64),
 ):
-    """:func:`ldlt_solve_kernel` for the implicit solver's step, where a rod whose step must be a
+    """Per rod: factor H + μD (``MODE_STEP``) or H (``MODE_PROBE``: the stability probe, also
+    :func:`warp_rods.design.sensitivity.refactor`) in place of the band, LDLᵀ, and solve for δ
+    (along negative curvature at a probe with a negative pivot). In a step, a rod whose step must be a
     minimiser of its model (``definite`` ≠ 0: an indefinite H + μD would be rejected) raises μ
     until H + μD is positive definite, by the rule a rejected step follows (μ ← μν, ν ← 2ν, no
     further than ``mu_max``), here instead of one whole iteration per rejection: the same
