@@ -186,7 +186,7 @@ def section() -> str:
         if missed:
             out.append("")
             big = max(sc["batch"], key=lambda b: b["rods"])
-            ldlt = pr["kernels_us"].get("ldlt_step_kernel", pr["kernels_us"].get("ldlt_solve_kernel", 0.0))
+            ldlt = pr["kernels_us"].get("ldlt_step_kernel", 0.0)
             share = (pr["kernels_us"].get("bend_twist_eval_kernel", 0.0) + ldlt) \
                 / pr["kernel_sum_us"]
             per_it = pr["parts_ms"].get("graph replays", 0.0) / max(1, pr["iterations"])

@@ -26,13 +26,13 @@ from __future__ import annotations
 
 import warp as wp
 
-from .._types import f64, mat88, vec3, vec8
+from .._types import f64, vec3, vec8
 from ..rod.topology import NODE_CLAMP, NODE_END
-from .assembly import add_band
 from ..rod.launch import launch
 from .base import Term
-from .bend_twist_hessian import bend_twist_hessian, bend_twist_hessian_at, bend_twist_hessian_fd  # noqa: F401
+from .bend_twist_hessian import bend_twist_hessian, bend_twist_hessian_at  # noqa: F401
 from .bend_twist_stencil import (  # noqa: F401  (re-exported: the stencil's funcs lived here)
+    add_stencil_hessian,
     bend_twist_energy,
     bend_twist_energy_density,
     bend_twist_gradient,
@@ -46,53 +46,6 @@ from .bend_twist_stencil import (  # noqa: F401  (re-exported: the stencil's fun
 )
 
 wp.set_module_options({"enable_backward": False})
-
-def _pull_back_terms(i: int, j: int):
-    """H_q[i, j] = Σ c·H_u[a, b] of the constant Jacobian ∂u/∂q (:func:`stencil_map`) as a tuple of
-    (sign, a, b), in the order the products were summed before (so the sums are bitwise the same)."""
-    def smap(k):
-        if k < 3:
-            return ((k, -1.0),)
-        if k == 3:
-            return ((6, 1.0),)
-        if k < 7:
-            return ((k - 4, 1.0), (k - 1, -1.0))
-        if k == 7:
-            return ((7, 1.0),)
-        return ((k - 5, 1.0),)
-    return tuple((ci * cj, a, b) for a, ci in smap(i) for b, cj in smap(j))
-
-
-#: The pull-back's terms per lower-triangle entry (i ≥ j) of the 11×11 stencil Hessian: Python data
-#: read by ``wp.static`` so every index and sign is a constant of the unrolled loops.
-_PULL_BACK = tuple(tuple(_pull_back_terms(i, j) for j in range(i + 1)) for i in range(11))
-
-
-@wp.func
-def add_stencil_hessian(h8: mat88, band: wp.array2d(dtype=f64), base: int, kmin: int):
-    """Add H_q = Jᵀ H_u J (J = ∂u/∂q: e = x_{i+1} − x_i, constant) of one stencil to the band, rows and
-    columns from ``kmin`` on (4 at a clamp: the ghost DOFs are not unknowns).
-
-    Unrolled over the 66 lower-triangle entries with constant indices and signs (was: a runtime
-    double loop over :func:`stencil_map` with products of ±1 coefficients, ~60 % of the kernel)."""
-    for i in range(11):
-        if wp.static(i) >= kmin:
-            for j in range(wp.static(i + 1)):
-                if wp.static(j) >= kmin:
-                    v = f64(0.0)
-                    for t in range(wp.static(len(_PULL_BACK[i][j]))):
-                        h = h8[wp.static(_PULL_BACK[i][j][t][1]), wp.static(_PULL_BACK[i][j][t][2])]
-                        if wp.static(t == 0):
-                            if wp.static(_PULL_BACK[i][j][t][0] > 0.0):
-                                v = h
-                            else:
-                                v = -h
-                        elif wp.static(_PULL_BACK[i][j][t][0] > 0.0):
-                            v = v + h
-                        else:
-                            v = v - h
-                    add_band(band, base + wp.static(i), base + wp.static(j), v)
-
 
 @wp.kernel
 def bend_twist_eval_kernel(
@@ -153,48 +106,6 @@ def bend_twist_eval_kernel(
         # the stencil's DOFs: H_q = Jᵀ H_u J (J constant: e = x_{i+1} − x_i)
         h8 = bend_twist_hessian_at(u, ea, eb, la, lb, m1a, m2a, m1b, m2b, mref_u, stiff, rest, inv_l, vmin)
         add_stencil_hessian(h8, band, base, kmin)
-
-
-@wp.kernel
-def bend_twist_fd_hessian_kernel(
-    x: wp.array(dtype=vec3),
-    theta: wp.array(dtype=f64),
-    tangent: wp.array(dtype=vec3),
-    ref_d1: wp.array(dtype=vec3),
-    ref_twist: wp.array(dtype=f64),
-    base_d1: wp.array(dtype=vec3),
-    base_tangent: wp.array(dtype=vec3),
-    node_rod: wp.array(dtype=wp.int32),
-    node_edge: wp.array(dtype=wp.int32),
-    node_kind: wp.array(dtype=wp.int32),
-    node_dof: wp.array(dtype=wp.int32),
-    voronoi_length: wp.array(dtype=f64),
-    stiffness: wp.array(dtype=vec3),
-    rest_strain: wp.array(dtype=vec3),
-    active: wp.array(dtype=wp.int32),
-    # outputs
-    band: wp.array2d(dtype=f64),
-):
-    """The reference Hessian (central differences of the analytic gradient) added to the band; the
-    energy and gradient come from :func:`bend_twist_eval_kernel` (launched with ``hessian`` 0). A
-    kernel of its own so that the analytic one carries no FD branch."""
-    n = wp.tid()
-    kind = node_kind[n]
-    if kind == NODE_END:
-        return
-    rod = node_rod[n]
-    if active[rod] == 0:
-        return
-    q, t0, a10, t1, a11 = gather_stencil(n, rod, kind, node_edge, x, theta, tangent, ref_d1, base_d1, base_tangent)
-    vor = voronoi_length[n]
-    kmin = int(0)
-    vmin = int(0)
-    if kind == NODE_CLAMP:
-        kmin = 4
-        vmin = 3
-    h8 = bend_twist_hessian_fd(to_intrinsic(q), t0, a10, t1, a11, ref_twist[n], stiffness[n], rest_strain[n],
-                               f64(1.0) / vor, vor, vmin)
-    add_stencil_hessian(h8, band, node_dof[n] - 4, kmin)
 
 
 @wp.kernel
@@ -288,6 +199,8 @@ class BendTwistTerm(Term):
         launch(bend_twist_eval_kernel, dim=model.node_count, inputs=[*common, int(hessian and not fd)],
                outputs=[out.grad, out.band, out.energy, out.energy_abs], device=model.device)
         if fd:
+            from .bend_twist_fd import bend_twist_fd_hessian_kernel  # its own module: never built unless used
+
             launch(bend_twist_fd_hessian_kernel, dim=model.node_count, inputs=common, outputs=[out.band],
                    device=model.device)
 

@@ -7,9 +7,10 @@ from __future__ import annotations
 
 import warp as wp
 
-from .._types import f64, vec3, vec8, vec11
+from .._types import f64, mat88, vec3, vec8, vec11
 from ..rod.frames import material_d1, material_d2, orthonormalize, parallel_transport, reference_twist
 from ..rod.topology import NODE_CLAMP
+from .assembly import add_band
 
 wp.set_module_options({"enable_backward": False})
 
@@ -202,3 +203,50 @@ def gather_stencil(
         a10 = ref_d1[eb - 1]
     q = vec11(xa[0], xa[1], xa[2], tha, xb[0], xb[1], xb[2], theta[eb], xc[0], xc[1], xc[2])
     return q, t0, a10, tangent[eb], ref_d1[eb]
+
+
+def _pull_back_terms(i: int, j: int):
+    """H_q[i, j] = Σ c·H_u[a, b] of the constant Jacobian ∂u/∂q (:func:`stencil_map`) as a tuple of
+    (sign, a, b), in the order the products were summed before (so the sums are bitwise the same)."""
+    def smap(k):
+        if k < 3:
+            return ((k, -1.0),)
+        if k == 3:
+            return ((6, 1.0),)
+        if k < 7:
+            return ((k - 4, 1.0), (k - 1, -1.0))
+        if k == 7:
+            return ((7, 1.0),)
+        return ((k - 5, 1.0),)
+    return tuple((ci * cj, a, b) for a, ci in smap(i) for b, cj in smap(j))
+
+
+#: The pull-back's terms per lower-triangle entry (i ≥ j) of the 11×11 stencil Hessian: Python data
+#: read by ``wp.static`` so every index and sign is a constant of the unrolled loops.
+_PULL_BACK = tuple(tuple(_pull_back_terms(i, j) for j in range(i + 1)) for i in range(11))
+
+
+@wp.func
+def add_stencil_hessian(h8: mat88, band: wp.array2d(dtype=f64), base: int, kmin: int):
+    """Add H_q = Jᵀ H_u J (J = ∂u/∂q: e = x_{i+1} − x_i, constant) of one stencil to the band, rows and
+    columns from ``kmin`` on (4 at a clamp: the ghost DOFs are not unknowns).
+
+    Unrolled over the 66 lower-triangle entries with constant indices and signs (was: a runtime
+    double loop over :func:`stencil_map` with products of ±1 coefficients, ~60 % of the kernel)."""
+    for i in range(11):
+        if wp.static(i) >= kmin:
+            for j in range(wp.static(i + 1)):
+                if wp.static(j) >= kmin:
+                    v = f64(0.0)
+                    for t in range(wp.static(len(_PULL_BACK[i][j]))):
+                        h = h8[wp.static(_PULL_BACK[i][j][t][1]), wp.static(_PULL_BACK[i][j][t][2])]
+                        if wp.static(t == 0):
+                            if wp.static(_PULL_BACK[i][j][t][0] > 0.0):
+                                v = h
+                            else:
+                                v = -h
+                        elif wp.static(_PULL_BACK[i][j][t][0] > 0.0):
+                            v = v + h
+                        else:
+                            v = v - h
+                    add_band(band, base + wp.static(i), base + wp.static(j), v)
